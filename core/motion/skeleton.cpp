@@ -1,0 +1,134 @@
+#include "core/motion/skeleton.hpp"
+
+#include <cassert>
+#include <numbers>
+#include <stdexcept>
+
+namespace toonstage::motion {
+
+const char* channel_name(Channel c) {
+  switch (c) {
+    case Channel::kXposition: return "Xposition";
+    case Channel::kYposition: return "Yposition";
+    case Channel::kZposition: return "Zposition";
+    case Channel::kXrotation: return "Xrotation";
+    case Channel::kYrotation: return "Yrotation";
+    case Channel::kZrotation: return "Zrotation";
+  }
+  return "?";
+}
+
+bool is_rotation(Channel c) {
+  return c == Channel::kXrotation || c == Channel::kYrotation || c == Channel::kZrotation;
+}
+
+int channel_axis(Channel c) {
+  switch (c) {
+    case Channel::kXposition:
+    case Channel::kXrotation: return 0;
+    case Channel::kYposition:
+    case Channel::kYrotation: return 1;
+    case Channel::kZposition:
+    case Channel::kZrotation: return 2;
+  }
+  return 0;
+}
+
+int Skeleton::add_joint(std::string name, int parent, const Eigen::Vector3d& offset,
+                        std::vector<Channel> channels, bool is_end_site) {
+  if (parent >= size() || (parent < 0 && !joints_.empty())) {
+    throw std::invalid_argument("Skeleton::add_joint: parent of '" + name + "' does not exist");
+  }
+  Joint j;
+  j.name = std::move(name);
+  j.parent = parent;
+  j.offset = offset;
+  j.channels = std::move(channels);
+  j.first_channel = channel_count_;
+  j.is_end_site = is_end_site;
+  channel_count_ += static_cast<int>(j.channels.size());
+  const int index = size();
+  joints_.push_back(std::move(j));
+  if (parent >= 0) joints_[static_cast<std::size_t>(parent)].children.push_back(index);
+  return index;
+}
+
+int Skeleton::find(const std::string& name) const {
+  for (int i = 0; i < size(); ++i) {
+    if (joints_[static_cast<std::size_t>(i)].name == name) return i;
+  }
+  return -1;
+}
+
+std::vector<std::pair<int, int>> Skeleton::bones() const {
+  std::vector<std::pair<int, int>> out;
+  for (int i = 1; i < size(); ++i) out.emplace_back(joint(i).parent, i);
+  return out;
+}
+
+std::vector<int> Skeleton::animated_joints() const {
+  std::vector<int> out;
+  for (int i = 0; i < size(); ++i) {
+    if (!joint(i).is_end_site) out.push_back(i);
+  }
+  return out;
+}
+
+void Skeleton::renumber_channels() {
+  channel_count_ = 0;
+  for (auto& j : joints_) {
+    j.first_channel = channel_count_;
+    channel_count_ += static_cast<int>(j.channels.size());
+  }
+}
+
+Eigen::Matrix3d axis_rotation(int axis, double degrees) {
+  const double r = degrees * std::numbers::pi / 180.0;
+  return Eigen::AngleAxisd(r, Eigen::Vector3d::Unit(axis)).toRotationMatrix();
+}
+
+Eigen::Affine3d local_transform(const Skeleton& skeleton, int j, std::span<const double> frame) {
+  const Joint& joint = skeleton.joint(j);
+  Eigen::Affine3d m = Eigen::Affine3d::Identity();
+  m.translation() = joint.offset;
+  for (std::size_t c = 0; c < joint.channels.size(); ++c) {
+    const auto index = static_cast<std::size_t>(joint.first_channel) + c;
+    assert(index < frame.size());
+    const double value = frame[index];
+    const Channel ch = joint.channels[c];
+    if (is_rotation(ch)) {
+      m.linear() = m.linear() * axis_rotation(channel_axis(ch), value);
+    } else {
+      m.translation() += m.linear() * (value * Eigen::Vector3d::Unit(channel_axis(ch)));
+    }
+  }
+  return m;
+}
+
+void forward_kinematics(const Skeleton& skeleton, std::span<const double> frame,
+                        std::vector<Eigen::Affine3d>& global) {
+  global.resize(static_cast<std::size_t>(skeleton.size()));
+  for (int j = 0; j < skeleton.size(); ++j) {
+    const Eigen::Affine3d local = local_transform(skeleton, j, frame);
+    const int p = skeleton.joint(j).parent;
+    global[static_cast<std::size_t>(j)] =
+        p < 0 ? local : global[static_cast<std::size_t>(p)] * local;
+  }
+}
+
+Eigen::MatrixX3d joint_positions(const Skeleton& skeleton, std::span<const double> frame) {
+  std::vector<Eigen::Affine3d> global;
+  forward_kinematics(skeleton, frame, global);
+  Eigen::MatrixX3d p(skeleton.size(), 3);
+  for (int j = 0; j < skeleton.size(); ++j) {
+    p.row(j) = global[static_cast<std::size_t>(j)].translation().transpose();
+  }
+  return p;
+}
+
+Eigen::MatrixX3d rest_positions(const Skeleton& skeleton) {
+  const std::vector<double> zeros(static_cast<std::size_t>(skeleton.channel_count()), 0.0);
+  return joint_positions(skeleton, zeros);
+}
+
+}  // namespace toonstage::motion

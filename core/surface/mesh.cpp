@@ -1,0 +1,53 @@
+#include "core/surface/mesh.hpp"
+
+#include <Eigen/Geometry>
+
+#include <algorithm>
+
+namespace toonstage::surface {
+
+Eigen::MatrixXd vertex_normals(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) {
+  Eigen::MatrixXd N = Eigen::MatrixXd::Zero(V.rows(), 3);
+  for (Eigen::Index f = 0; f < F.rows(); ++f) {
+    const Eigen::Vector3d a = V.row(F(f, 0));
+    const Eigen::Vector3d b = V.row(F(f, 1));
+    const Eigen::Vector3d c = V.row(F(f, 2));
+    const Eigen::Vector3d n = (b - a).cross(c - a);  // length = 2 * area: area weighting
+    for (int k = 0; k < 3; ++k) N.row(F(f, k)) += n.transpose();
+  }
+  for (Eigen::Index i = 0; i < N.rows(); ++i) {
+    const double len = N.row(i).norm();
+    if (len > 0) N.row(i) /= len;
+  }
+  return N;
+}
+
+std::vector<std::vector<int>> vertex_adjacency(const Eigen::MatrixXi& F, int vertex_count) {
+  std::vector<std::vector<int>> adj(static_cast<std::size_t>(vertex_count));
+  for (Eigen::Index f = 0; f < F.rows(); ++f) {
+    for (int k = 0; k < 3; ++k) {
+      const int a = F(f, k);
+      const int b = F(f, (k + 1) % 3);
+      adj[static_cast<std::size_t>(a)].push_back(b);
+      adj[static_cast<std::size_t>(b)].push_back(a);
+    }
+  }
+  for (auto& row : adj) {
+    std::sort(row.begin(), row.end());
+    row.erase(std::unique(row.begin(), row.end()), row.end());
+  }
+  return adj;
+}
+
+Eigen::Matrix<double, 2, 3> bounds(const Eigen::MatrixXd& V) {
+  Eigen::Matrix<double, 2, 3> b;
+  if (V.rows() == 0) {
+    b.setZero();
+    return b;
+  }
+  b.row(0) = V.colwise().minCoeff();
+  b.row(1) = V.colwise().maxCoeff();
+  return b;
+}
+
+}  // namespace toonstage::surface

@@ -1,0 +1,28 @@
+include(GoogleTest)
+
+# Shared test helpers: where ../shared/data is, temporary directories, small fixtures.
+add_library(toonstage_testsupport STATIC support/test_data.cpp)
+target_include_directories(toonstage_testsupport PUBLIC "${PROJECT_SOURCE_DIR}")
+target_link_libraries(toonstage_testsupport PUBLIC GTest::gtest toonstage_core_common)
+target_compile_definitions(toonstage_testsupport PRIVATE
+  TOONSTAGE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  TOONSTAGE_BINARY_DIR="${PROJECT_BINARY_DIR}")
+
+# The dependency rules of docs/architecture.md, checked on every include line of the tree.
+add_test(NAME layering.includes
+         COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/layering/check_includes.sh" "${PROJECT_SOURCE_DIR}")
+set_tests_properties(layering.includes PROPERTIES LABELS "unit")
+# ... and on the target link graph (a configure-time record, see below).
+add_test(NAME layering.links
+         COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/layering/check_links.sh"
+                 "${PROJECT_BINARY_DIR}/layering-links.txt")
+set_tests_properties(layering.links PROPERTIES LABELS "unit")
+
+# Every area keeps its tests in tests/<area>/ and its benchmarks in tests/bench/<area>/.
+file(GLOB _test_dirs LIST_DIRECTORIES true "${CMAKE_CURRENT_SOURCE_DIR}/*"
+                                          "${CMAKE_CURRENT_SOURCE_DIR}/bench/*")
+foreach(dir ${_test_dirs})
+  if(IS_DIRECTORY "${dir}" AND EXISTS "${dir}/CMakeLists.txt")
+    add_subdirectory("${dir}")
+  endif()
+endforeach()
