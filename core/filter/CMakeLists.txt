@@ -1,0 +1,4 @@
+# The cartoon animation filter (LoG, review + live modes) and its rotation-aware motion wrappers.
+toonstage_library(toonstage_core_filter
+  SOURCES cartoon_filter.cpp
+  DEPS toonstage_core_common Eigen3::Eigen)

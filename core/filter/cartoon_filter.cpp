@@ -1,0 +1,290 @@
+#include "core/filter/cartoon_filter.hpp"
+
+#include <Eigen/Cholesky>
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <stdexcept>
+#include <string>
+
+namespace toonstage::filter {
+
+const char* to_string(FilterMode mode) {
+  return mode == FilterMode::kLive ? "live" : "review";
+}
+
+void validate(const CartoonFilterParams& p, double rate_hz) {
+  auto bad = [](const std::string& what) {
+    throw std::invalid_argument("cartoon filter: " + what);
+  };
+  if (!std::isfinite(rate_hz) || rate_hz <= 0.0) bad("rate must be positive");
+  if (!std::isfinite(p.sigma_s) || p.sigma_s <= 0.0) bad("sigma_s must be positive");
+  if (!std::isfinite(p.amplitude)) bad("amplitude must be finite");
+  if (!std::isfinite(p.support_sigmas) || p.support_sigmas < 1.0 || p.support_sigmas > 8.0) {
+    bad("support_sigmas must be in [1, 8]");
+  }
+  // A window of more than ~1e5 frames is a unit mistake (σ in ms), not a request.
+  if (p.sigma_s * p.support_sigmas * rate_hz > 1e5) bad("sigma_s·support_sigmas·rate too large");
+  if (p.live_lookahead_frames < 0 || p.live_lookahead_frames > 2) {
+    bad("live_lookahead_frames must be 0, 1 or 2");
+  }
+  if (p.live_fit_frames < 2 || p.live_fit_frames > 1000)
+    bad("live_fit_frames must be in [2, 1000]");
+  if (p.live_fit_degree < 1 || p.live_fit_degree > 2) bad("live_fit_degree must be 1 or 2");
+}
+
+int kernel_radius(const CartoonFilterParams& p, double rate_hz) {
+  validate(p, rate_hz);
+  return std::max(1, static_cast<int>(std::ceil(p.support_sigmas * p.sigma_s * rate_hz - 1e-9)));
+}
+
+int lookahead_frames(const CartoonFilterParams& p, double rate_hz) {
+  const int r = kernel_radius(p, rate_hz);
+  return p.mode == FilterMode::kLive ? std::min(r, p.live_lookahead_frames) : r;
+}
+
+std::vector<double> log_kernel(const CartoonFilterParams& p, double rate_hz) {
+  const int radius = kernel_radius(p, rate_hz);
+  const double dt = 1.0 / rate_hz;
+  const double s2 = p.sigma_s * p.sigma_s;
+  std::vector<double> k(static_cast<std::size_t>(2 * radius + 1));
+  std::vector<double> g(k.size());
+  double sum_k = 0.0;
+  double sum_g = 0.0;
+  for (int n = -radius; n <= radius; ++n) {
+    const double tau = n * dt;
+    const double gauss =
+        std::exp(-0.5 * tau * tau / s2) / (std::sqrt(2.0 * std::numbers::pi) * p.sigma_s);
+    // σ²·G''(τ) = (τ²/σ² − 1)·G(τ); times dt for the discrete convolution integral.
+    const double v = (tau * tau / s2 - 1.0) * gauss * dt;
+    k[static_cast<std::size_t>(n + radius)] = v;
+    g[static_cast<std::size_t>(n + radius)] = gauss;
+    sum_k += v;
+    sum_g += gauss;
+  }
+  // Truncation and sampling leave Σk slightly off zero; remove it with a Gaussian-shaped
+  // correction (smooth, symmetric) so constants and ramps are reproduced exactly.
+  for (std::size_t i = 0; i < k.size(); ++i) k[i] = p.amplitude * (k[i] - sum_k * g[i] / sum_g);
+  return k;
+}
+
+namespace {
+
+// The one per-frame routine both forms run. `row(i)` returns the raw input frame i for
+// lo <= i <= known_end. Writes the filtered frame t.
+template <class RowFn>
+class FrameFilter {
+ public:
+  FrameFilter(int channels, int radius, const CartoonFilterParams& p,
+              const std::vector<double>& kernel, std::vector<double>& scratch)
+      : c_(channels),
+        radius_(radius),
+        mode_(p.mode),
+        fit_(p.live_fit_frames),
+        degree_(p.live_fit_degree),
+        kernel_(kernel),
+        scratch_(scratch) {}
+
+  void run(std::int64_t t, std::int64_t known_end, const RowFn& row, double* out) {
+    const std::size_t taps = static_cast<std::size_t>(2 * radius_ + 1);
+    const auto cs = static_cast<std::size_t>(c_);
+    // scratch: [taps rows of boundary samples][3 rows of fit coefficients]
+    scratch_.resize((taps + 3) * cs);
+    rows_.resize(taps);
+    have_fit_ = false;
+    for (std::size_t k = 0; k < taps; ++k) {
+      const std::int64_t i = t - radius_ + static_cast<std::int64_t>(k);
+      if (i >= 0 && i <= known_end) {
+        rows_[k] = row(i);
+      } else {
+        double* dst = scratch_.data() + k * cs;
+        for (int c = 0; c < c_; ++c) dst[c] = ext(i, c, known_end, row);
+        rows_[k] = dst;
+      }
+    }
+    const double* centre = row(t);
+    for (int c = 0; c < c_; ++c) out[c] = 0.0;
+    for (std::size_t k = 0; k < taps; ++k) {
+      const double w = kernel_[k];
+      const double* r = rows_[k];
+      for (int c = 0; c < c_; ++c) out[c] += w * r[c];
+    }
+    for (int c = 0; c < c_; ++c) out[c] = centre[c] - out[c];
+  }
+
+ private:
+  // Extended sample i of channel c: point reflection before 0, and after known_end either
+  // reflection (review: known_end is the clip's last frame) or the predictive line (live).
+  double ext(std::int64_t i, int c, std::int64_t known_end, const RowFn& row) {
+    if (known_end == 0) return row(0)[c];
+    if (i < 0) return 2.0 * row(0)[c] - ext(-i, c, known_end, row);
+    if (i <= known_end) return row(i)[c];
+    if (mode_ == FilterMode::kReview) {
+      return 2.0 * row(known_end)[c] - ext(2 * known_end - i, c, known_end, row);
+    }
+    if (!have_fit_) fit(known_end, row);
+    const auto cs = static_cast<std::size_t>(c_);
+    const std::size_t base = static_cast<std::size_t>(2 * radius_ + 1) * cs;
+    const double x = static_cast<double>(i - known_end);
+    const auto ci = static_cast<std::size_t>(c);
+    return scratch_[base + ci] + x * (scratch_[base + cs + ci] + x * scratch_[base + 2 * cs + ci]);
+  }
+
+  // Least-squares polynomial (degree 1 or 2) through the last fit_ samples, in x = i − known_end;
+  // stores its coefficients per channel. The design matrix is shared by every channel.
+  void fit(std::int64_t known_end, const RowFn& row) {
+    const std::int64_t first = std::max<std::int64_t>(0, known_end - fit_ + 1);
+    const int n = static_cast<int>(known_end - first + 1);
+    const int terms = std::min(degree_ + 1, n);
+    Eigen::MatrixXd v(n, terms);
+    for (int r = 0; r < n; ++r) {
+      const double x = static_cast<double>(first + r - known_end);
+      double xp = 1.0;
+      for (int d = 0; d < terms; ++d) {
+        v(r, d) = xp;
+        xp *= x;
+      }
+    }
+    // Rows of the pseudo-inverse: coefficient d = Σ_r pinv(d, r)·f_r.
+    const Eigen::MatrixXd pinv = (v.transpose() * v).ldlt().solve(v.transpose());
+    const auto cs = static_cast<std::size_t>(c_);
+    double* coef = scratch_.data() + static_cast<std::size_t>(2 * radius_ + 1) * cs;
+    std::fill(coef, coef + 3 * cs, 0.0);
+    for (int r = 0; r < n; ++r) {
+      const double* f = row(first + r);
+      for (int d = 0; d < terms; ++d) {
+        const double w = pinv(d, r);
+        double* cd = coef + static_cast<std::size_t>(d) * cs;
+        for (int c = 0; c < c_; ++c) cd[c] += w * f[c];
+      }
+    }
+    have_fit_ = true;
+  }
+
+  int c_;
+  int radius_;
+  FilterMode mode_;
+  int fit_;
+  int degree_;
+  const std::vector<double>& kernel_;
+  std::vector<double>& scratch_;
+  std::vector<const double*> rows_;
+  bool have_fit_ = false;
+};
+
+}  // namespace
+
+Eigen::MatrixXd cartoon_filter(const Eigen::MatrixXd& samples, double rate_hz,
+                               const CartoonFilterParams& params) {
+  const int radius = kernel_radius(params, rate_hz);
+  const int look = lookahead_frames(params, rate_hz);
+  const std::vector<double> kernel = log_kernel(params, rate_hz);
+  const std::int64_t frames = samples.rows();
+  const int channels = static_cast<int>(samples.cols());
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> in = samples;
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> out(samples.rows(),
+                                                                             samples.cols());
+  if (frames == 0) return out;
+  auto row = [&](std::int64_t i) { return in.data() + i * channels; };
+  std::vector<double> scratch;
+  FrameFilter<decltype(row)> f(channels, radius, params, kernel, scratch);
+  for (std::int64_t t = 0; t < frames; ++t) {
+    const std::int64_t known_end = std::min<std::int64_t>(t + look, frames - 1);
+    f.run(t, known_end, row, out.data() + t * channels);
+  }
+  return out;
+}
+
+StreamingCartoonFilter::StreamingCartoonFilter(int channels, double rate_hz,
+                                               CartoonFilterParams params)
+    : channels_(channels), rate_hz_(rate_hz), params_(params) {
+  if (channels <= 0) throw std::invalid_argument("cartoon filter: channels must be positive");
+  configure();
+}
+
+void StreamingCartoonFilter::configure() {
+  radius_ = kernel_radius(params_, rate_hz_);
+  lookahead_ = filter::lookahead_frames(params_, rate_hz_);
+  kernel_ = log_kernel(params_, rate_hz_);
+  const std::int64_t needed = 2 * radius_ + params_.live_fit_frames + 4;
+  if (needed > capacity_) {
+    // Grow the ring, keeping the frames it holds.
+    std::vector<double> grown(static_cast<std::size_t>(needed * channels_));
+    const std::int64_t first = std::max<std::int64_t>(0, pushed_ - capacity_);
+    for (std::int64_t i = first; i < pushed_; ++i) {
+      std::copy_n(row(i), channels_, grown.data() + (i % needed) * channels_);
+    }
+    ring_ = std::move(grown);
+    capacity_ = needed;
+  }
+}
+
+const double* StreamingCartoonFilter::row(std::int64_t i) const {
+  const std::int64_t oldest = std::max<std::int64_t>(0, pushed_ - capacity_);
+  i = std::clamp(i, oldest, pushed_ - 1);
+  return ring_.data() + (i % capacity_) * channels_;
+}
+
+void StreamingCartoonFilter::emit(std::int64_t t, std::int64_t known_end, bool,
+                                  std::span<double> out) {
+  auto rowfn = [this](std::int64_t i) { return row(i); };
+  FrameFilter<decltype(rowfn)> f(channels_, radius_, params_, kernel_, scratch_);
+  f.run(t, known_end, rowfn, out.data());
+}
+
+bool StreamingCartoonFilter::push(std::span<const double> in, std::span<double> out) {
+  if (finished_) throw std::logic_error("StreamingCartoonFilter: push after drain (call reset)");
+  if (in.size() != static_cast<std::size_t>(channels_) ||
+      out.size() != static_cast<std::size_t>(channels_)) {
+    throw std::invalid_argument("StreamingCartoonFilter: frame size != channels");
+  }
+  if (has_pending_) {
+    params_ = pending_;
+    has_pending_ = false;
+    configure();
+  }
+  std::copy(in.begin(), in.end(), ring_.data() + (pushed_ % capacity_) * channels_);
+  ++pushed_;
+  const std::int64_t newest = pushed_ - 1;
+  const std::int64_t t = newest - lookahead_;
+  if (t < emitted_) return false;
+  if (t > emitted_) {
+    skipped_ += t - emitted_;
+    emitted_ = t;
+  }
+  emit(t, newest, false, out);
+  ++emitted_;
+  return true;
+}
+
+bool StreamingCartoonFilter::drain(std::span<double> out) {
+  if (out.size() != static_cast<std::size_t>(channels_)) {
+    throw std::invalid_argument("StreamingCartoonFilter: frame size != channels");
+  }
+  finished_ = true;
+  if (emitted_ >= pushed_) return false;
+  emit(emitted_, pushed_ - 1, true, out);
+  ++emitted_;
+  return true;
+}
+
+void StreamingCartoonFilter::set_params(const CartoonFilterParams& params) {
+  validate(params, rate_hz_);
+  pending_ = params;
+  has_pending_ = true;
+}
+
+void StreamingCartoonFilter::reset() {
+  if (has_pending_) {
+    params_ = pending_;
+    has_pending_ = false;
+  }
+  pushed_ = 0;
+  emitted_ = 0;
+  skipped_ = 0;
+  finished_ = false;
+  configure();
+}
+
+}  // namespace toonstage::filter

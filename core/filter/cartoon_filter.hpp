@@ -1,0 +1,120 @@
+#pragma once
+// The cartoon animation filter (Wang et al. 2006, used by the paper's §3.2 and §4):
+//
+//   f̃(t) = f(t) − A·(f ⊗ LoG_σ)(t)
+//
+// Kernel. LoG_σ is the scale-normalised second derivative of a Gaussian, σ²·G''_σ(τ), so A is
+// dimensionless and the result does not depend on the frame rate: a unit step gains an
+// anticipation dip and a follow-through overshoot of A·e^{-1/2}/√(2π) ≈ 0.242·A each, at
+// ∓σ around the step. Sampled at dt = 1/rate as k[n] = A·σ²·G''(n·dt)·dt for |n| ≤ L with
+// L = ceil(support_sigmas·σ·rate) (default support ±3σ), then corrected by a multiple of the
+// sampled Gaussian so Σk = 0 exactly: constants and linear ramps pass unchanged.
+//
+// Clip boundaries. Samples before the first frame and after the last are the point reflection
+// of the clip about its end frame (e(−n) = 2f(0) − f(n)), which continues the local value and
+// slope. The reflected window is odd about the end frame and the kernel is even, so the first
+// and last frames pass through unchanged and nothing explodes there; ramps stay ramps.
+//
+// Modes.
+// - kReview: the centred kernel above, lookahead L = ceil(support_sigmas·σ·rate) frames.
+// - kLive:   lookahead of `live_lookahead_frames` (≤ 2). Samples the centred kernel needs past
+//            the newest one are predicted by a least-squares polynomial through the last
+//            `live_fit_frames` known samples (a predictive extension), of degree
+//            `live_fit_degree`: a line adds no curvature of its own (its LoG is zero), a parabola
+//            carries the current curvature forward, which is what the LoG responds to; the rest
+//            of the kernel is unchanged. Live mode is exact on polynomials up to that degree.
+//
+// Batch and streaming forms share one per-frame routine and give identical output.
+#include <Eigen/Core>
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+namespace toonstage::filter {
+
+enum class FilterMode { kReview, kLive };
+
+const char* to_string(FilterMode mode);  // "review", "live"
+
+struct CartoonFilterParams {
+  double sigma_s = 0.05;        // Gaussian σ in seconds, > 0
+  double amplitude = 1.0;       // A, dimensionless (0 = identity); negative inverts the effect
+  double support_sigmas = 3.0;  // kernel truncated at ±support_sigmas·σ, in [1, 8]
+  FilterMode mode = FilterMode::kReview;
+  int live_lookahead_frames = 2;  // kLive only, 0..2
+  int live_fit_frames = 8;        // kLive only: samples in the predictive fit, ≥ 2
+  int live_fit_degree = 2;        // kLive only: 1 = line, 2 = parabola
+};
+
+// Throws std::invalid_argument naming the bad field (also for a non-positive rate).
+void validate(const CartoonFilterParams& params, double rate_hz);
+
+// Half-width L of the centred kernel in frames: ceil(support_sigmas·σ·rate).
+int kernel_radius(const CartoonFilterParams& params, double rate_hz);
+// Frames of future input needed before a frame is emitted (L in review, ≤ 2 in live mode).
+int lookahead_frames(const CartoonFilterParams& params, double rate_hz);
+
+// The 2L+1 taps k[−L..L] (amplitude included), Σk = 0.
+std::vector<double> log_kernel(const CartoonFilterParams& params, double rate_hz);
+
+// Batch form over a whole clip: `samples` is frames × channels; returns the same shape. In live
+// mode every frame sees only the samples up to t + live_lookahead_frames, as the stream would.
+Eigen::MatrixXd cartoon_filter(const Eigen::MatrixXd& samples, double rate_hz,
+                               const CartoonFilterParams& params);
+
+// Streaming form over a rolling window: push frame t, get frame t−L out. Emits exactly the batch
+// result for a clip of the same frames and parameters (as long as the parameters do not change).
+class StreamingCartoonFilter {
+ public:
+  StreamingCartoonFilter(int channels, double rate_hz, CartoonFilterParams params);
+
+  int channels() const { return channels_; }
+  double rate_hz() const { return rate_hz_; }
+  const CartoonFilterParams& params() const { return params_; }
+  // L of the current parameters.
+  int lookahead_frames() const { return lookahead_; }
+
+  // Adds the next input frame (`in`: channels values). When a frame is ready, writes it to `out`
+  // and returns true; output_frame() then says which input frame it is.
+  bool push(std::span<const double> in, std::span<double> out);
+  // End of stream: emits the next pending frame (true) until none is left (false).
+  bool drain(std::span<double> out);
+
+  // Takes effect at the next push. If the new L is shorter, the frames that would now be late
+  // are skipped (counted in skipped_frames()) so the delay drops at once; if it is longer,
+  // push() returns false until the new lookahead has arrived. Output frame indices stay
+  // increasing either way. History older than the window kept so far is held at its oldest
+  // sample.
+  void set_params(const CartoonFilterParams& params);
+  // Forgets the stream (the next push is frame 0 of a new one); keeps the parameters.
+  void reset();
+
+  // Index (from 0 since construction/reset) of the input frame last written to `out`, or -1.
+  std::int64_t output_frame() const { return emitted_ - 1; }
+  std::int64_t input_frames() const { return pushed_; }
+  std::int64_t skipped_frames() const { return skipped_; }
+
+ private:
+  void configure();
+  void emit(std::int64_t t, std::int64_t known_end, bool end_is_final, std::span<double> out);
+  const double* row(std::int64_t i) const;
+
+  int channels_;
+  double rate_hz_;
+  CartoonFilterParams params_;
+  CartoonFilterParams pending_;
+  bool has_pending_ = false;
+  int radius_ = 0;
+  int lookahead_ = 0;
+  std::vector<double> kernel_;
+  std::vector<double> ring_;  // capacity_ frames of raw input
+  std::int64_t capacity_ = 0;
+  std::int64_t pushed_ = 0;   // frames pushed
+  std::int64_t emitted_ = 0;  // next frame to emit
+  std::int64_t skipped_ = 0;
+  bool finished_ = false;
+  std::vector<double> scratch_;
+};
+
+}  // namespace toonstage::filter

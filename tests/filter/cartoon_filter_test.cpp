@@ -1,0 +1,245 @@
+#include "core/filter/cartoon_filter.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+#include <vector>
+
+using namespace toonstage::filter;
+
+namespace {
+
+Eigen::MatrixXd random_walk(int frames, int channels, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> n(0.0, 1.0);
+  Eigen::MatrixXd m(frames, channels);
+  for (int c = 0; c < channels; ++c) {
+    double v = n(rng) * 10.0;
+    for (int t = 0; t < frames; ++t) {
+      v += n(rng);
+      m(t, c) = v;
+    }
+  }
+  return m;
+}
+
+Eigen::MatrixXd stream(const Eigen::MatrixXd& in, double rate, const CartoonFilterParams& p,
+                       std::vector<std::int64_t>* indices = nullptr) {
+  StreamingCartoonFilter f(static_cast<int>(in.cols()), rate, p);
+  Eigen::MatrixXd out(in.rows(), in.cols());
+  std::vector<double> frame(static_cast<std::size_t>(in.cols()));
+  std::vector<double> result(frame.size());
+  std::int64_t expected = 0;
+  auto store = [&] {
+    EXPECT_EQ(f.output_frame(), expected);
+    if (indices) indices->push_back(f.output_frame());
+    for (int c = 0; c < in.cols(); ++c)
+      out(f.output_frame(), c) = result[static_cast<std::size_t>(c)];
+    ++expected;
+  };
+  for (int t = 0; t < in.rows(); ++t) {
+    for (int c = 0; c < in.cols(); ++c) frame[static_cast<std::size_t>(c)] = in(t, c);
+    if (f.push(frame, result)) {
+      EXPECT_EQ(f.output_frame(), t - f.lookahead_frames());
+      store();
+    }
+  }
+  while (f.drain(result)) store();
+  EXPECT_EQ(expected, in.rows());
+  return out;
+}
+
+CartoonFilterParams params(double sigma, double amp, FilterMode mode = FilterMode::kReview) {
+  CartoonFilterParams p;
+  p.sigma_s = sigma;
+  p.amplitude = amp;
+  p.mode = mode;
+  return p;
+}
+
+}  // namespace
+
+TEST(LogKernel, SumsToZeroAndIsSymmetric) {
+  const auto k = log_kernel(params(0.05, 1.0), 120.0);
+  ASSERT_EQ(k.size(), 2u * 18u + 1u);  // ceil(3·0.05·120) = 18
+  double sum = 0.0;
+  for (double v : k) sum += v;
+  EXPECT_NEAR(sum, 0.0, 1e-15);
+  for (std::size_t i = 0; i < k.size(); ++i) EXPECT_DOUBLE_EQ(k[i], k[k.size() - 1 - i]);
+  EXPECT_LT(k[18], 0.0);  // centre lobe of σ²G'' is negative
+}
+
+TEST(CartoonFilter, ConstantsAndRampsUnchangedEverywhere) {
+  const int frames = 200;
+  Eigen::MatrixXd in(frames, 2);
+  for (int t = 0; t < frames; ++t) {
+    in(t, 0) = 3.5;
+    in(t, 1) = -2.0 + 0.25 * t;
+  }
+  for (auto mode : {FilterMode::kReview, FilterMode::kLive}) {
+    const Eigen::MatrixXd out = cartoon_filter(in, 120.0, params(0.05, 2.0, mode));
+    EXPECT_LT((out - in).cwiseAbs().maxCoeff(), 1e-9) << to_string(mode);
+  }
+}
+
+TEST(CartoonFilter, ZeroAmplitudeIsIdentity) {
+  const Eigen::MatrixXd in = random_walk(150, 3, 1);
+  const Eigen::MatrixXd out = cartoon_filter(in, 100.0, params(0.08, 0.0));
+  EXPECT_EQ((out - in).cwiseAbs().maxCoeff(), 0.0);
+}
+
+TEST(CartoonFilter, StepGainsAnticipationAndFollowThrough) {
+  const double rate = 240.0;
+  const int frames = 480;
+  Eigen::MatrixXd in = Eigen::MatrixXd::Zero(frames, 1);
+  for (int t = frames / 2; t < frames; ++t) in(t, 0) = 1.0;
+  const double sigma = 0.05;
+  const double amp = 1.0;
+  const Eigen::MatrixXd out = cartoon_filter(in, rate, params(sigma, amp));
+  const int before = frames / 2 - static_cast<int>(sigma * rate);  // −σ from the step
+  const int after = frames / 2 + static_cast<int>(sigma * rate);
+  // Expected lobe: A·σ·G'(σ) = A·e^{-1/2}/√(2π) ≈ 0.242 (half a sample off: the step sits
+  // between frames).
+  EXPECT_LT(out(before, 0), -0.2);
+  EXPECT_GT(out(after, 0), 1.2);
+  EXPECT_NEAR(out.col(0).minCoeff(), -0.242, 0.01);
+  EXPECT_NEAR(out.col(0).maxCoeff(), 1.242, 0.01);
+  // Far from the step the signal is untouched.
+  EXPECT_NEAR(out(10, 0), 0.0, 1e-12);
+  EXPECT_NEAR(out(frames - 10, 0), 1.0, 1e-12);
+}
+
+TEST(CartoonFilter, FirstAndLastFramesPassUnchanged) {
+  const Eigen::MatrixXd in = random_walk(90, 4, 2);
+  const Eigen::MatrixXd out = cartoon_filter(in, 120.0, params(0.05, 3.0));
+  EXPECT_NEAR((out.row(0) - in.row(0)).cwiseAbs().maxCoeff(), 0.0, 1e-9);
+  EXPECT_NEAR((out.row(89) - in.row(89)).cwiseAbs().maxCoeff(), 0.0, 1e-9);
+  // And the filter stays bounded near the ends: no sample moves more than A·(range).
+  const double range = (in.colwise().maxCoeff() - in.colwise().minCoeff()).maxCoeff();
+  EXPECT_LT((out - in).cwiseAbs().maxCoeff(), 3.0 * range);
+}
+
+TEST(CartoonFilter, FrameRateIndependent) {
+  // The same smooth signal sampled at 120 and 240 Hz filters to the same curve.
+  auto signal = [](double t) { return std::sin(2.0 * 3.14159 * 1.5 * t) + 0.3 * t; };
+  Eigen::MatrixXd a(240, 1);
+  Eigen::MatrixXd b(480, 1);
+  for (int i = 0; i < 240; ++i) a(i, 0) = signal(i / 120.0);
+  for (int i = 0; i < 480; ++i) b(i, 0) = signal(i / 240.0);
+  const auto fa = cartoon_filter(a, 120.0, params(0.05, 1.0));
+  const auto fb = cartoon_filter(b, 240.0, params(0.05, 1.0));
+  double worst = 0.0;
+  for (int i = 30; i < 210; ++i) worst = std::max(worst, std::abs(fa(i, 0) - fb(2 * i, 0)));
+  // The filter adds ~0.1 of exaggeration at 1.5 Hz; the two rates agree to a few 1e-4.
+  EXPECT_GT((fa - a).cwiseAbs().maxCoeff(), 0.05);
+  EXPECT_LT(worst, 5e-3);
+}
+
+TEST(StreamingCartoonFilter, MatchesBatchReview) {
+  for (int frames : {1, 2, 5, 17, 40, 300}) {
+    const Eigen::MatrixXd in = random_walk(frames, 5, 10u + static_cast<unsigned>(frames));
+    const auto p = params(0.05, 1.5);
+    const Eigen::MatrixXd batch = cartoon_filter(in, 120.0, p);
+    const Eigen::MatrixXd streamed = stream(in, 120.0, p);
+    EXPECT_LT((batch - streamed).cwiseAbs().maxCoeff(), 1e-9) << frames << " frames";
+  }
+}
+
+TEST(StreamingCartoonFilter, MatchesBatchLive) {
+  for (int frames : {1, 3, 30, 250}) {
+    const Eigen::MatrixXd in = random_walk(frames, 4, 99u + static_cast<unsigned>(frames));
+    auto p = params(0.04, 1.0, FilterMode::kLive);
+    const Eigen::MatrixXd batch = cartoon_filter(in, 120.0, p);
+    const Eigen::MatrixXd streamed = stream(in, 120.0, p);
+    EXPECT_LT((batch - streamed).cwiseAbs().maxCoeff(), 1e-9) << frames << " frames";
+  }
+}
+
+TEST(StreamingCartoonFilter, LiveLookaheadIsAtMostTwoFrames) {
+  auto p = params(0.1, 1.0, FilterMode::kLive);
+  StreamingCartoonFilter f(3, 120.0, p);
+  EXPECT_EQ(f.lookahead_frames(), 2);
+  p.live_lookahead_frames = 0;
+  StreamingCartoonFilter g(3, 120.0, p);
+  EXPECT_EQ(g.lookahead_frames(), 0);
+  p.mode = FilterMode::kReview;
+  StreamingCartoonFilter h(3, 120.0, p);
+  EXPECT_EQ(h.lookahead_frames(), 36);
+}
+
+TEST(StreamingCartoonFilter, LiveApproximatesReviewOnSmoothMotion) {
+  Eigen::MatrixXd in(600, 1);
+  for (int i = 0; i < 600; ++i) in(i, 0) = std::sin(2.0 * 3.14159 * 0.8 * i / 120.0);
+  const auto review = cartoon_filter(in, 120.0, params(0.05, 1.0));
+  const double exaggeration = (review - in).cwiseAbs().maxCoeff();
+  EXPECT_GT(exaggeration, 0.01);
+  // A parabola through the recent samples carries the curvature the LoG responds to; a line
+  // cannot, so the quadratic prediction must be clearly better.
+  double errors[3] = {0, 0, 0};
+  for (int degree : {1, 2}) {
+    auto p = params(0.05, 1.0, FilterMode::kLive);
+    p.live_fit_degree = degree;
+    p.live_fit_frames = 12;
+    const auto live = cartoon_filter(in, 120.0, p);
+    const double error = (live - review).block(50, 0, 500, 1).cwiseAbs().maxCoeff();
+    errors[degree] = error;
+  }
+  EXPECT_LT(errors[2], 0.3 * exaggeration);
+  EXPECT_LT(errors[2], 0.5 * errors[1]);
+}
+
+TEST(StreamingCartoonFilter, SwitchingModeDropsTheDelayAtAFrameBoundary) {
+  const Eigen::MatrixXd in = random_walk(200, 2, 5);
+  StreamingCartoonFilter f(2, 120.0, params(0.05, 1.0));
+  std::vector<double> out(2);
+  std::vector<std::int64_t> emitted;
+  for (int t = 0; t < 200; ++t) {
+    if (t == 100) f.set_params(params(0.05, 1.0, FilterMode::kLive));
+    if (t == 150) f.set_params(params(0.05, 1.0, FilterMode::kReview));
+    const double frame[2] = {in(t, 0), in(t, 1)};
+    if (f.push(frame, out)) {
+      emitted.push_back(f.output_frame());
+      if (t >= 100 && t < 150) {
+        EXPECT_EQ(f.output_frame(), t - 2);
+      }
+    }
+  }
+  for (std::size_t i = 1; i < emitted.size(); ++i) EXPECT_GT(emitted[i], emitted[i - 1]);
+  EXPECT_EQ(f.skipped_frames(), 18 - 2);
+  EXPECT_EQ(f.lookahead_frames(), 18);
+  EXPECT_EQ(f.output_frame(), 199 - 18);
+}
+
+TEST(StreamingCartoonFilter, ResetStartsANewStream) {
+  const Eigen::MatrixXd in = random_walk(60, 3, 7);
+  const auto p = params(0.05, 1.0);
+  StreamingCartoonFilter f(3, 120.0, p);
+  std::vector<double> out(3);
+  for (int t = 0; t < 30; ++t) {
+    const double frame[3] = {in(t, 0) + 5, in(t, 1), in(t, 2)};
+    f.push(frame, out);
+  }
+  f.reset();
+  EXPECT_EQ(f.output_frame(), -1);
+  const Eigen::MatrixXd batch = cartoon_filter(in, 120.0, p);
+  int t_out = 0;
+  for (int t = 0; t < 60; ++t) {
+    const double frame[3] = {in(t, 0), in(t, 1), in(t, 2)};
+    if (f.push(frame, out)) {
+      EXPECT_NEAR(out[0], batch(t_out, 0), 1e-12);
+      ++t_out;
+    }
+  }
+}
+
+TEST(CartoonFilterParams, Validated) {
+  EXPECT_THROW(validate(params(0.0, 1.0), 120.0), std::invalid_argument);
+  EXPECT_THROW(validate(params(0.05, NAN), 120.0), std::invalid_argument);
+  EXPECT_THROW(validate(params(0.05, 1.0), 0.0), std::invalid_argument);
+  EXPECT_THROW(validate(params(1e6, 1.0), 120.0), std::invalid_argument);
+  StreamingCartoonFilter f(2, 120.0, params(0.05, 1.0));
+  std::vector<double> wrong(3);
+  EXPECT_THROW(f.push(wrong, wrong), std::invalid_argument);
+  EXPECT_THROW({ StreamingCartoonFilter g(0, 120.0, params(0.05, 1.0)); }, std::invalid_argument);
+}
