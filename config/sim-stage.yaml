@@ -1,4 +1,62 @@
 # The embedded default: the whole stage simulated (hub emulator, 4 cameras, sync), the
-# procedural performer. See docs/configuration.md for every key.
+# procedural performer. `toonstaged` with no --config runs exactly this file (it is compiled in).
+# Every key, its default and its range: docs/configuration.md. Relative paths resolve against
+# this file's folder.
 stage:
   name: sim-stage
+
+markers:
+  backend: hub-emulator      # speaks the hub's wire bytes into the real decoder
+  rate_hz: 120
+  noise_mm: 0.5
+  dropout: 0.0
+
+cameras:                     # a ring of four simulated cameras looking at the performer
+  - {name: cam0, backend: sim, width: 640, height: 480, fps: 30}
+  - {name: cam1, backend: sim, width: 640, height: 480, fps: 30}
+  - {name: cam2, backend: sim, width: 640, height: 480, fps: 30}
+  - {name: cam3, backend: sim, width: 640, height: 480, fps: 30}
+
+sync:
+  backend: sim
+  rate_hz: 30                # camera trigger rate; every 4th marker frame
+
+performer:
+  seconds: 30
+  seed: 1
+
+pipeline:
+  queue_depth: 8
+
+filter:
+  mode: review
+  sigma_s: 0.05
+  amplitude: 1.0
+
+stretch:
+  constraint_gain: 1.0
+  stretch: 1.2
+
+appearance:
+  beta: 0.35
+  mu: 0.3
+
+render:
+  width: 1280
+  height: 720
+  fps: 30
+  toon_map: ["#0b1030", "#1d3c9c", "#4f86f7", "#b8d4ff"]   # the paper's blue-to-black map
+  outline: true
+
+monitor:
+  bind: 127.0.0.1
+  port: 8080
+
+osc:
+  enabled: true
+  host: 127.0.0.1
+  port: 9000
+
+recorder:
+  autostart: false
+  video: avi

@@ -1,4 +1,27 @@
+# toonstaged and its library, toonstage_host (config, pipeline, monitor server, OSC, recorder,
+# sd_notify), which the CLI's client commands and the tests link.
+
+# config/sim-stage.yaml is compiled in as the embedded default.
+set(_sim_yaml "${PROJECT_SOURCE_DIR}/config/sim-stage.yaml")
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS "${_sim_yaml}")
+file(READ "${_sim_yaml}" TOONSTAGE_SIM_STAGE_YAML)
+configure_file(embedded_config.cpp.in "${CMAKE_CURRENT_BINARY_DIR}/embedded_config.cpp" @ONLY)
+
+find_package(ZLIB REQUIRED)
+
+set(_host_sources
+  config_reader.cpp
+  config.cpp
+  latency_stats.cpp
+  "${CMAKE_CURRENT_BINARY_DIR}/embedded_config.cpp")
+
+toonstage_library(toonstage_host
+  SOURCES ${_host_sources}
+  DEPS toonstage_core_common toonstage_core_stage toonstage_core_motion yaml-cpp
+       nlohmann_json::nlohmann_json Threads::Threads
+  PRIVATE_DEPS ZLIB::ZLIB)
+
 toonstage_executable(toonstaged
   SOURCES main.cpp
-  DEPS toonstage_core_common CLI11::CLI11)
+  DEPS toonstage_host CLI11::CLI11)
 install(TARGETS toonstaged RUNTIME DESTINATION bin)

@@ -1,0 +1,344 @@
+#include "firmware-host/daemon/config.hpp"
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <fstream>
+#include <map>
+#include <set>
+#include <sstream>
+
+namespace toonstage::host {
+
+bool LiveParams::operator==(const LiveParams& o) const {
+  return filter_mode == o.filter_mode && sigma_s == o.sigma_s && amplitude == o.amplitude &&
+         support_sigmas == o.support_sigmas && constraint_gain == o.constraint_gain &&
+         laplacian_gain == o.laplacian_gain && stretch == o.stretch && beta == o.beta &&
+         mu == o.mu && diffusion_iterations == o.diffusion_iterations && toon_map == o.toon_map &&
+         outline == o.outline;
+}
+
+const std::vector<LiveParamSpec>& live_param_specs() {
+  static const std::vector<LiveParamSpec> specs = {
+      {"filter.mode", "choice", 0, 0, "review|live",
+       "review: centred LoG (lookahead support·σ); live: shortened lookahead"},
+      {"filter.sigma_s", "number", 0.005, 0.5, "", "LoG width σ in seconds"},
+      {"filter.amplitude", "number", 0.0, 10.0, "", "cartoon filter amplitude A"},
+      {"filter.support_sigmas", "number", 1.0, 5.0, "", "kernel half-support in σ"},
+      {"stretch.constraint_gain", "number", 0.0, 1000.0, "", "weight of joint constraints"},
+      {"stretch.laplacian_gain", "number", 0.001, 1000.0, "", "weight of the Laplacian term"},
+      {"stretch.stretch", "number", 0.5, 3.0, "", "bone elongation along bone directions"},
+      {"appearance.beta", "number", 0.0, 1.0, "", "β: video colour vs toon map"},
+      {"appearance.mu", "number", 0.0, 1.0, "", "μ: diffusion–contraction damping"},
+      {"appearance.iterations", "integer", 0, 50, "", "diffusion–contraction passes"},
+      {"render.toon_map", "colours", 1, 16, "", "toon map steps, dark to lit, #rrggbb"},
+      {"render.outline", "boolean", 0, 1, "", "black silhouette outline"},
+  };
+  return specs;
+}
+
+bool is_hex_colour(const std::string& s) {
+  if (s.size() != 7 || s[0] != '#') return false;
+  for (std::size_t i = 1; i < 7; ++i) {
+    if (!std::isxdigit(static_cast<unsigned char>(s[i]))) return false;
+  }
+  return true;
+}
+
+namespace {
+
+// Typed access to the LiveParams field behind a spec key.
+struct FieldRef {
+  std::string* str = nullptr;
+  double* num = nullptr;
+  int* integer = nullptr;
+  bool* flag = nullptr;
+  std::vector<std::string>* colours = nullptr;
+};
+
+FieldRef field(LiveParams& p, const std::string& key) {
+  FieldRef r;
+  if (key == "filter.mode") r.str = &p.filter_mode;
+  if (key == "filter.sigma_s") r.num = &p.sigma_s;
+  if (key == "filter.amplitude") r.num = &p.amplitude;
+  if (key == "filter.support_sigmas") r.num = &p.support_sigmas;
+  if (key == "stretch.constraint_gain") r.num = &p.constraint_gain;
+  if (key == "stretch.laplacian_gain") r.num = &p.laplacian_gain;
+  if (key == "stretch.stretch") r.num = &p.stretch;
+  if (key == "appearance.beta") r.num = &p.beta;
+  if (key == "appearance.mu") r.num = &p.mu;
+  if (key == "appearance.iterations") r.integer = &p.diffusion_iterations;
+  if (key == "render.toon_map") r.colours = &p.toon_map;
+  if (key == "render.outline") r.flag = &p.outline;
+  return r;
+}
+
+std::vector<std::string> split_choices(const char* c) {
+  std::vector<std::string> out;
+  std::stringstream s(c);
+  std::string item;
+  while (std::getline(s, item, '|')) out.push_back(item);
+  return out;
+}
+
+std::string range_text(const LiveParamSpec& s) {
+  std::ostringstream o;
+  o << "[" << s.min << ", " << s.max << "]";
+  return o.str();
+}
+
+}  // namespace
+
+nlohmann::json to_json(const LiveParams& p) {
+  LiveParams copy = p;
+  nlohmann::json j = nlohmann::json::object();
+  for (const auto& s : live_param_specs()) {
+    FieldRef f = field(copy, s.key);
+    if (f.str) j[s.key] = *f.str;
+    if (f.num) j[s.key] = *f.num;
+    if (f.integer) j[s.key] = *f.integer;
+    if (f.flag) j[s.key] = *f.flag;
+    if (f.colours) j[s.key] = *f.colours;
+  }
+  j["version"] = p.version;
+  return j;
+}
+
+bool apply_json(const nlohmann::json& patch, LiveParams& base, std::string* error) {
+  auto bad = [&](const std::string& m) {
+    if (error) *error = m;
+    return false;
+  };
+  if (!patch.is_object()) return bad("expected a JSON object of parameter keys");
+  LiveParams next = base;
+  for (const auto& [key, value] : patch.items()) {
+    const auto& specs = live_param_specs();
+    auto it = std::find_if(specs.begin(), specs.end(),
+                           [&](const LiveParamSpec& s) { return key == s.key; });
+    if (it == specs.end()) return bad("unknown parameter '" + key + "'");
+    const LiveParamSpec& s = *it;
+    FieldRef f = field(next, key);
+    if (f.num) {
+      if (!value.is_number()) return bad("'" + key + "' must be a number");
+      const double v = value.get<double>();
+      if (!(v >= s.min && v <= s.max)) return bad("'" + key + "' out of range " + range_text(s));
+      *f.num = v;
+    } else if (f.integer) {
+      if (!value.is_number_integer()) return bad("'" + key + "' must be an integer");
+      const auto v = value.get<std::int64_t>();
+      if (v < s.min || v > s.max) return bad("'" + key + "' out of range " + range_text(s));
+      *f.integer = static_cast<int>(v);
+    } else if (f.flag) {
+      if (!value.is_boolean()) return bad("'" + key + "' must be true or false");
+      *f.flag = value.get<bool>();
+    } else if (f.str) {
+      if (!value.is_string()) return bad("'" + key + "' must be a string");
+      const auto allowed = split_choices(s.choices);
+      const auto v = value.get<std::string>();
+      if (std::find(allowed.begin(), allowed.end(), v) == allowed.end())
+        return bad("'" + key + "' must be one of " + s.choices);
+      *f.str = v;
+    } else if (f.colours) {
+      if (!value.is_array()) return bad("'" + key + "' must be a list of \"#rrggbb\" colours");
+      if (value.size() < s.min || value.size() > s.max)
+        return bad("'" + key + "' needs " + range_text(s) + " colours");
+      std::vector<std::string> c;
+      for (const auto& item : value) {
+        if (!item.is_string() || !is_hex_colour(item.get<std::string>()))
+          return bad("'" + key + "' items must be \"#rrggbb\" strings");
+        c.push_back(item.get<std::string>());
+      }
+      *f.colours = std::move(c);
+    }
+  }
+  next.version = base.version + 1;
+  base = std::move(next);
+  return true;
+}
+
+std::filesystem::path DaemonConfig::resolve(const std::string& p) const {
+  if (p.empty()) return {};
+  std::filesystem::path path(p);
+  if (path.is_absolute()) return path;
+  return base_dir / path;
+}
+
+namespace {
+
+void read_live_params(std::map<std::string, ConfigSection>& sections, LiveParams& p) {
+  for (const auto& s : live_param_specs()) {
+    const std::string key = s.key;
+    const auto dot = key.find('.');
+    ConfigSection& sec = sections.at(key.substr(0, dot));
+    const std::string leaf = key.substr(dot + 1);
+    FieldRef f = field(p, key);
+    if (f.num) *f.num = sec.number(leaf, *f.num, s.min, s.max);
+    if (f.integer)
+      *f.integer = static_cast<int>(sec.integer(leaf, *f.integer, static_cast<std::int64_t>(s.min),
+                                                static_cast<std::int64_t>(s.max)));
+    if (f.flag) *f.flag = sec.boolean(leaf, *f.flag);
+    if (f.str) *f.str = sec.choice(leaf, *f.str, split_choices(s.choices));
+    if (f.colours) {
+      *f.colours = sec.string_list(leaf, *f.colours, static_cast<std::size_t>(s.min),
+                                   static_cast<std::size_t>(s.max));
+      for (const auto& c : *f.colours) {
+        if (!is_hex_colour(c)) sec.fail(leaf, "'" + c + "' is not a #rrggbb colour");
+      }
+    }
+  }
+}
+
+}  // namespace
+
+DaemonConfig parse_config(const std::string& text, const std::string& file,
+                          std::vector<KeyRecord>* keys) {
+  YAML::Node root = parse_yaml(text, file);
+  ConfigSection top(root, "", file, 1, keys);
+  DaemonConfig c;
+  c.file = file;
+
+  std::map<std::string, ConfigSection> s;
+  for (const char* name :
+       {"stage", "markers", "sync", "performer", "pipeline", "filter", "stretch", "surface",
+        "appearance", "render", "monitor", "osc", "recorder", "daemon"}) {
+    s.emplace(name, top.section(name));
+  }
+
+  auto& stage = s.at("stage");
+  c.stage_name = stage.string("name", c.stage_name);
+
+  auto& m = s.at("markers");
+  c.markers.backend = m.choice("backend", c.markers.backend,
+                               {"usb-hub", "hub-emulator", "c3d-playback", "bvh-playback"});
+  c.markers.device = m.string("device", c.markers.device);
+  c.markers.file = m.string("file", c.markers.file);
+  c.markers.marker_set = m.string("marker_set", c.markers.marker_set);
+  c.markers.rate_hz = m.number("rate_hz", c.markers.rate_hz, 1.0, 1000.0);
+  c.markers.loop = m.boolean("loop", c.markers.loop);
+  c.markers.noise_mm = m.number("noise_mm", c.markers.noise_mm, 0.0, 50.0);
+  c.markers.dropout = m.number("dropout", c.markers.dropout, 0.0, 0.9);
+  if ((c.markers.backend == "c3d-playback" || c.markers.backend == "bvh-playback") &&
+      c.markers.file.empty()) {
+    m.fail("file", "backend " + c.markers.backend + " needs a file");
+  }
+
+  std::set<std::string> camera_names;
+  for (auto& cam : top.list("cameras", 16)) {
+    CameraConfig cc;
+    cc.name = cam.string("name", "");
+    if (cc.name.empty()) cam.fail("name", "every camera needs a name");
+    if (!camera_names.insert(cc.name).second)
+      cam.fail("name", "duplicate camera '" + cc.name + "'");
+    cc.backend = cam.choice("backend", cc.backend, {"v4l2", "aravis", "sim"});
+    cc.device = cam.string("device", cc.device);
+    cc.calibration = cam.string("calibration", cc.calibration);
+    cc.width = static_cast<int>(cam.integer("width", cc.width, 16, 8192));
+    cc.height = static_cast<int>(cam.integer("height", cc.height, 16, 8192));
+    cc.fps = cam.number("fps", cc.fps, 1.0, 500.0);
+    cc.pixel_format =
+        cam.choice("pixel_format", cc.pixel_format, {"bgr8", "gray8", "yuyv", "mjpeg"});
+    cc.triggered = cam.boolean("triggered", cc.triggered);
+    if (cc.backend == "v4l2" && cc.device.empty()) cam.fail("device", "v4l2 needs /dev/videoN");
+    cam.finish();
+    c.cameras.push_back(std::move(cc));
+  }
+
+  auto& y = s.at("sync");
+  c.sync.backend = y.choice("backend", c.sync.backend, {"gpiod", "sim"});
+  c.sync.chip = y.string("chip", c.sync.chip);
+  c.sync.line = static_cast<int>(y.integer("line", c.sync.line, 0, 1023));
+  c.sync.rate_hz = y.number("rate_hz", c.sync.rate_hz, 1.0, 1000.0);
+
+  auto& pf = s.at("performer");
+  c.performer.seconds = pf.number("seconds", c.performer.seconds, 1.0, 3600.0);
+  c.performer.seed =
+      static_cast<std::uint32_t>(pf.integer("seed", c.performer.seed, 0, 0xffffffffLL));
+  c.performer.subdivisions =
+      static_cast<int>(pf.integer("subdivisions", c.performer.subdivisions, 0, 3));
+
+  auto& pl = s.at("pipeline");
+  c.pipeline.queue_depth =
+      static_cast<int>(pl.integer("queue_depth", c.pipeline.queue_depth, 1, 256));
+  c.pipeline.max_skew_ms = pl.number("max_skew_ms", c.pipeline.max_skew_ms, 0.1, 1000.0);
+  c.pipeline.watchdog_stall_s =
+      pl.number("watchdog_stall_s", c.pipeline.watchdog_stall_s, 0.1, 600.0);
+
+  auto& su = s.at("surface");
+  c.surface.skinning = su.choice("skinning", c.surface.skinning, {"lbs", "dqs"});
+  c.surface.cage_filter = su.boolean("cage_filter", c.surface.cage_filter);
+  c.surface.cage_resolution =
+      static_cast<int>(su.integer("cage_resolution", c.surface.cage_resolution, 8, 96));
+
+  auto& r = s.at("render");
+  c.render.width = static_cast<int>(r.integer("width", c.render.width, 64, 3840));
+  c.render.height = static_cast<int>(r.integer("height", c.render.height, 64, 2160));
+  c.render.fps = r.number("fps", c.render.fps, 1.0, 120.0);
+  c.render.jpeg_quality =
+      static_cast<int>(r.integer("jpeg_quality", c.render.jpeg_quality, 10, 100));
+  c.render.view = r.string("view", c.render.view);
+
+  auto& mo = s.at("monitor");
+  c.monitor.enabled = mo.boolean("enabled", c.monitor.enabled);
+  c.monitor.bind = mo.string("bind", c.monitor.bind);
+  c.monitor.port = static_cast<int>(mo.integer("port", c.monitor.port, 0, 65535));
+  c.monitor.token_file = mo.string("token_file", c.monitor.token_file);
+  c.monitor.max_clients =
+      static_cast<int>(mo.integer("max_clients", c.monitor.max_clients, 1, 256));
+  c.monitor.client_buffer_frames =
+      static_cast<int>(mo.integer("client_buffer_frames", c.monitor.client_buffer_frames, 1, 64));
+  c.monitor.max_request_bytes = static_cast<std::size_t>(mo.integer(
+      "max_request_bytes", static_cast<std::int64_t>(c.monitor.max_request_bytes), 256, 1 << 20));
+
+  auto& o = s.at("osc");
+  c.osc.enabled = o.boolean("enabled", c.osc.enabled);
+  c.osc.host = o.string("host", c.osc.host);
+  c.osc.port = static_cast<int>(o.integer("port", c.osc.port, 1, 65535));
+  c.osc.prefix = o.string("prefix", c.osc.prefix);
+  if (c.osc.prefix.empty() || c.osc.prefix[0] != '/' || c.osc.prefix.find(' ') != std::string::npos)
+    o.fail("prefix", "must start with '/' and contain no spaces");
+
+  auto& rc = s.at("recorder");
+  c.recorder.directory = rc.string("directory", c.recorder.directory);
+  c.recorder.autostart = rc.boolean("autostart", c.recorder.autostart);
+  c.recorder.take_name = rc.string("take_name", c.recorder.take_name);
+  c.recorder.video = rc.choice("video", c.recorder.video, {"avi", "png", "none"});
+  c.recorder.markers = rc.boolean("markers", c.recorder.markers);
+  c.recorder.flush_interval_ms =
+      static_cast<int>(rc.integer("flush_interval_ms", c.recorder.flush_interval_ms, 10, 10000));
+  c.recorder.max_seconds = rc.number("max_seconds", c.recorder.max_seconds, 1.0, 86400.0);
+
+  auto& d = s.at("daemon");
+  c.state_directory = d.string("state_directory", c.state_directory);
+  c.log_level = d.string("log_level", c.log_level);
+
+  read_live_params(s, c.params);
+
+  for (auto& [name, sec] : s) sec.finish();
+  top.finish();
+  return c;
+}
+
+DaemonConfig load_config(const std::filesystem::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  if (!in) throw ConfigError(file.string(), 0, "", "cannot open the configuration file");
+  // A configuration is small; refuse anything that is clearly not one.
+  constexpr std::uintmax_t kMaxBytes = 1 << 20;
+  std::error_code ec;
+  const auto size = std::filesystem::file_size(file, ec);
+  if (!ec && size > kMaxBytes) {
+    throw ConfigError(file.string(), 0, "", "file is larger than 1 MiB; not a configuration");
+  }
+  std::stringstream ss;
+  ss << in.rdbuf();
+  DaemonConfig c = parse_config(ss.str(), file.string());
+  c.base_dir = std::filesystem::absolute(file).parent_path();
+  return c;
+}
+
+DaemonConfig default_config() {
+  DaemonConfig c = parse_config(embedded_sim_stage_yaml(), "<embedded sim-stage.yaml>");
+  c.base_dir = std::filesystem::current_path();
+  return c;
+}
+
+}  // namespace toonstage::host

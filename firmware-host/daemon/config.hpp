@@ -1,0 +1,164 @@
+#pragma once
+// toonstaged's configuration: the YAML schema (every key, default and range; see
+// docs/configuration.md), validated up front, and the live parameters that the API, the monitor
+// page and SIGHUP can change while the pipeline runs.
+#include <nlohmann/json.hpp>
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "firmware-host/daemon/config_reader.hpp"
+
+namespace toonstage::host {
+
+// Parameters that take effect at the next frame boundary without a restart (paper symbols in
+// brackets). One table (live_param_specs) describes them for YAML, JSON and the monitor page.
+struct LiveParams {
+  std::string filter_mode = "review";  // review | live (causal-leaning, shorter lookahead)
+  double sigma_s = 0.05;               // [σ] LoG width, seconds
+  double amplitude = 1.0;              // [A] cartoon filter amplitude
+  double support_sigmas = 3.0;         // kernel support in σ (lookahead L = support·σ)
+  double constraint_gain = 1.0;        // stretch solve: weight of the joint constraints q_l
+  double laplacian_gain = 1.0;         // stretch solve: weight of the Laplacian term
+  double stretch = 1.0;                // bone elongation factor along bone directions
+  double beta = 0.35;                  // [β] video colour vs toon map mix
+  double mu = 0.3;                     // [μ] diffusion–contraction damping
+  int diffusion_iterations = 4;        // diffusion–contraction passes
+  std::vector<std::string> toon_map{"#0b1030", "#1d3c9c", "#4f86f7", "#b8d4ff"};  // dark->lit
+  bool outline = true;        // black silhouette outline
+  std::uint64_t version = 0;  // bumped on every change (not a key)
+
+  bool operator==(const LiveParams& o) const;
+};
+
+struct LiveParamSpec {
+  const char* key;      // dotted key: same in YAML ("filter.sigma_s") and JSON
+  const char* type;     // "number", "integer", "boolean", "choice", "colours"
+  double min, max;      // numeric range (colours: item count)
+  const char* choices;  // "a|b" for choice
+  const char* help;
+};
+const std::vector<LiveParamSpec>& live_param_specs();
+
+nlohmann::json to_json(const LiveParams& p);
+// Applies a partial JSON object of dotted keys ({"filter.sigma_s": 0.08}) on top of `base`.
+// Returns false with a message naming the offending key on an unknown key, wrong type or range.
+bool apply_json(const nlohmann::json& patch, LiveParams& base, std::string* error);
+// "#rrggbb" -> true.
+bool is_hex_colour(const std::string& s);
+
+struct MarkerSourceConfig {
+  std::string backend = "hub-emulator";  // usb-hub | hub-emulator | c3d-playback | bvh-playback
+  std::string device;                    // usb-hub: "VID:PID" or serial; "" = first found
+  std::string file;                      // playback file
+  std::string marker_set;                // YAML marker set; "" = built-in CMU set
+  double rate_hz = 120.0;
+  bool loop = true;
+  double noise_mm = 0.5;  // emulator: positional noise
+  double dropout = 0.0;   // emulator: probability a marker is occluded per frame
+};
+
+struct CameraConfig {
+  std::string name;
+  std::string backend = "sim";  // v4l2 | aravis | sim
+  std::string device;           // /dev/videoN, Aravis id, or "" for sim
+  std::string calibration;      // OpenCV FileStorage YAML; "" = sim ring placement
+  int width = 640;
+  int height = 480;
+  double fps = 30.0;
+  std::string pixel_format = "bgr8";  // bgr8 | gray8 | yuyv | mjpeg
+  bool triggered = true;              // exposes on the sync line
+};
+
+struct SyncConfig {
+  std::string backend = "sim";  // gpiod | sim
+  std::string chip = "gpiochip0";
+  int line = 17;
+  double rate_hz = 30.0;
+};
+
+struct PerformerConfig {
+  double seconds = 30.0;  // length of the procedural clip before it loops
+  std::uint32_t seed = 1;
+  int subdivisions = 1;
+};
+
+struct PipelineConfig {
+  int queue_depth = 8;            // frames per inter-stage queue (drop-oldest beyond)
+  double max_skew_ms = 20.0;      // synchroniser: camera frame vs marker frame match window
+  double watchdog_stall_s = 2.0;  // stop feeding the watchdog after this long without frames
+};
+
+struct SurfaceConfig {
+  std::string skinning = "lbs";  // lbs | dqs
+  bool cage_filter = true;
+  int cage_resolution = 24;  // grid cells along the longest axis for harmonic coordinates
+};
+
+struct RenderConfig {
+  int width = 1280;
+  int height = 720;
+  double fps = 30.0;
+  int jpeg_quality = 75;
+  std::string view = "front";  // front | camera name for an overlay
+};
+
+struct MonitorConfig {
+  bool enabled = true;
+  std::string bind = "127.0.0.1";
+  int port = 8080;
+  std::string token_file;  // "" = STATE/token (created 0600 when missing)
+  int max_clients = 16;
+  int client_buffer_frames = 4;  // per-client queue of MJPEG frames / SSE events
+  std::size_t max_request_bytes = 16384;
+};
+
+struct OscConfig {
+  bool enabled = false;
+  std::string host = "127.0.0.1";
+  int port = 9000;
+  std::string prefix = "/toonstage";
+};
+
+struct RecorderConfig {
+  std::string directory;  // "" = STATE/takes
+  bool autostart = false;
+  std::string take_name;         // "" = take-YYYYmmdd-HHMMSS
+  std::string video = "avi";     // avi | png | none
+  bool markers = true;           // raw markers as C3D
+  int flush_interval_ms = 1000;  // fsync period of the journal
+  double max_seconds = 3600;     // a take stops itself after this long
+};
+
+struct DaemonConfig {
+  std::filesystem::path file;  // where it came from ("<embedded sim-stage.yaml>" for the default)
+  std::filesystem::path base_dir;  // relative paths resolve against this
+  std::string stage_name = "stage";
+  std::string state_directory;  // "" = $STATE_DIRECTORY or /var/lib/toonstage
+  std::string log_level = "info";
+  MarkerSourceConfig markers;
+  std::vector<CameraConfig> cameras;
+  SyncConfig sync;
+  PerformerConfig performer;
+  PipelineConfig pipeline;
+  SurfaceConfig surface;
+  RenderConfig render;
+  MonitorConfig monitor;
+  OscConfig osc;
+  RecorderConfig recorder;
+  LiveParams params;
+
+  std::filesystem::path resolve(const std::string& p) const;
+};
+
+// Parses and validates. Throws ConfigError (file, line, key) on any problem.
+DaemonConfig parse_config(const std::string& text, const std::string& file,
+                          std::vector<KeyRecord>* keys = nullptr);
+DaemonConfig load_config(const std::filesystem::path& file);
+// The embedded default (config/sim-stage.yaml compiled in).
+const std::string& embedded_sim_stage_yaml();
+DaemonConfig default_config();
+
+}  // namespace toonstage::host
