@@ -11,7 +11,8 @@ Skeleton two_bone_arm() {
   s.add_joint("root", -1, {0, 0, 0},
               {Channel::kXposition, Channel::kYposition, Channel::kZposition, Channel::kZrotation,
                Channel::kXrotation, Channel::kYrotation});
-  s.add_joint("elbow", 0, {1, 0, 0}, {Channel::kZrotation, Channel::kXrotation, Channel::kYrotation});
+  s.add_joint("elbow", 0, {1, 0, 0},
+              {Channel::kZrotation, Channel::kXrotation, Channel::kYrotation});
   s.add_joint("hand", 1, {1, 0, 0}, {}, true);
   return s;
 }
