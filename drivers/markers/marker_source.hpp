@@ -1,0 +1,51 @@
+#pragma once
+// The marker source interface: anything that delivers stage::MarkerFrames (a USB marker hub,
+// the hub emulator, C3D/BVH playback). Backends: "usb-hub", "hub-emulator" (sim/),
+// "c3d-playback", "bvh-playback". Built from plain option structs (the daemon fills them from
+// its config); sim/devices/factory.hpp selects one by backend name.
+//
+// Lifecycle: open() -> configure() -> start(callback) -> stop() -> close(). Once started, a source
+// survives the loss of its device by itself (state kReconnecting, exponential backoff) until
+// stop(). The callback runs on the source's own receive thread and must not block: hand the
+// frame to a bounded queue and return.
+#include <functional>
+#include <memory>
+#include <string>
+
+#include "core/common/error.hpp"
+#include "core/stage/frames.hpp"
+#include "drivers/common/device.hpp"
+
+namespace toonstage::drivers {
+
+enum class MarkerTrigger {
+  kFreeRun,   // the source's own clock sets the rate
+  kExternal,  // expose on the stage sync line's edges (frames then carry trigger_count)
+  kMaster,    // the source drives the stage sync line
+};
+const char* to_string(MarkerTrigger t);
+
+struct MarkerSettings {
+  double rate_hz = 120.0;  // <= 0: the device's default / the file's native rate
+  MarkerTrigger trigger = MarkerTrigger::kFreeRun;
+};
+
+using MarkerCallback = std::function<void(std::shared_ptr<const stage::MarkerFrame>)>;
+
+class MarkerSource {
+ public:
+  virtual ~MarkerSource() = default;
+  virtual const std::string& id() const = 0;
+  // Finds and opens the device. kNotFound with a message naming what was looked for when absent.
+  virtual Status open() = 0;
+  // Only between open() and start().
+  virtual Status configure(const MarkerSettings& settings) = 0;
+  virtual Status start(MarkerCallback on_frame) = 0;
+  // Stops streaming and joins the receive thread; no callback runs after it returns. Idempotent.
+  virtual void stop() = 0;
+  virtual void close() = 0;
+  virtual Health health() const = 0;
+  virtual DeviceInfo info() const = 0;
+};
+
+}  // namespace toonstage::drivers
