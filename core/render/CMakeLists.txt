@@ -1,0 +1,8 @@
+# Toon renderer (paper §4.2): OpenGL ES 3 through headless EGL (Mesa surfaceless / llvmpipe in
+# CI, the device GPU on a stage box), photo-real and depth renders for simulated cameras and
+# visibility, toon maps, frame encoding.
+toonstage_library(toonstage_core_render
+  SOURCES egl_context.cpp toon_map.cpp toon_renderer.cpp
+  DEPS toonstage_core_appearance toonstage_core_surface toonstage_core_common
+       opencv_core opencv_imgproc
+  PRIVATE_DEPS PkgConfig::EGL PkgConfig::GLESV2)
