@@ -2,3 +2,7 @@ toonstage_test(toonstage_performer_tests
   SOURCES performer_test.cpp
   DEPS toonstage_sim_performer
   LABELS unit)
+toonstage_test(toonstage_skinning_tests
+  SOURCES skinning_test.cpp
+  DEPS toonstage_core_surface toonstage_sim_performer
+  LABELS unit)
