@@ -1,0 +1,304 @@
+#include "core/motion/c3d.hpp"
+
+#include "core/common/error.hpp"
+#include "tests/support/test_data.hpp"
+
+#include <gtest/gtest.h>
+
+#include <bit>
+#include <cmath>
+
+using namespace toonstage;
+using namespace toonstage::motion;
+
+namespace {
+
+// A tiny independent C3D encoder for the tests: any processor, int or float storage.
+struct Encoder {
+  C3dProcessor proc;
+  std::vector<std::uint8_t> out;
+
+  void u8(int v) { out.push_back(static_cast<std::uint8_t>(v)); }
+  void u16(int v) {
+    const auto u = static_cast<std::uint16_t>(v);
+    if (proc == C3dProcessor::kMips) {
+      u8(u >> 8);
+      u8(u & 0xff);
+    } else {
+      u8(u & 0xff);
+      u8(u >> 8);
+    }
+  }
+  void f32(float f) {
+    if (proc == C3dProcessor::kDec) {
+      const auto u = std::bit_cast<std::uint32_t>(f * 4.0f);
+      u8((u >> 16) & 0xff);
+      u8(u >> 24);
+      u8(u & 0xff);
+      u8((u >> 8) & 0xff);
+      return;
+    }
+    const auto u = std::bit_cast<std::uint32_t>(f);
+    if (proc == C3dProcessor::kMips) {
+      for (int i = 3; i >= 0; --i) u8((u >> (8 * i)) & 0xff);
+    } else {
+      for (int i = 0; i < 4; ++i) u8((u >> (8 * i)) & 0xff);
+    }
+  }
+  void pad() {
+    while (out.size() % 512) u8(0);
+  }
+};
+
+// Two markers "A" and "B", `frames` frames: A = (t, 2t, -3t)·0.5 mm, B invalid on odd frames.
+std::vector<std::uint8_t> make_c3d(C3dProcessor proc, bool floats, int frames,
+                                   int header_frames = -1, int analog = 0) {
+  const float scale = floats ? -0.5f : 0.5f;
+  Encoder e{proc, {}};
+  // Header.
+  e.u8(2);
+  e.u8(0x50);
+  e.u16(2);
+  e.u16(analog);
+  e.u16(1);
+  e.u16(header_frames < 0 ? frames : header_frames);
+  e.u16(0);
+  e.f32(scale);
+  e.u16(4);  // data block
+  e.u16(analog);
+  e.f32(60.0f);
+  e.pad();
+  // Parameters.
+  e.u8(1);
+  e.u8(0x50);
+  e.u8(2);
+  e.u8(static_cast<int>(proc));
+  auto group = [&](int id, const std::string& n) {
+    e.u8(static_cast<int>(n.size()));
+    e.u8(-id);
+    for (char c : n) e.u8(c);
+    e.u16(3);
+    e.u8(0);
+  };
+  auto param_head = [&](int id, const std::string& n, int type, std::vector<int> dims,
+                        int data_bytes) {
+    e.u8(static_cast<int>(n.size()));
+    e.u8(id);
+    for (char c : n) e.u8(c);
+    e.u16(static_cast<int>(2 + 2 + dims.size() + static_cast<std::size_t>(data_bytes) + 1));
+    e.u8(type);
+    e.u8(static_cast<int>(dims.size()));
+    for (int d : dims) e.u8(d);
+  };
+  group(1, "POINT");
+  param_head(1, "USED", 2, {}, 2);
+  e.u16(2);
+  e.u8(0);
+  param_head(1, "SCALE", 4, {}, 4);
+  e.f32(scale);
+  e.u8(0);
+  param_head(1, "RATE", 4, {}, 4);
+  e.f32(120.0f);
+  e.u8(0);
+  param_head(1, "LABELS", -1, {4, 2}, 8);
+  for (char c : std::string("A   B   ")) e.u8(c);
+  e.u8(0);
+  param_head(1, "UNITS", -1, {2}, 2);
+  e.u8('m');
+  e.u8('m');
+  e.u8(0);
+  e.u8(0);  // end of parameters
+  e.u8(0);
+  e.pad();
+  while (e.out.size() < 3 * 512) e.u8(0);
+  // Data.
+  for (int t = 0; t < frames; ++t) {
+    const double a[3] = {0.5 * t, 1.0 * t, -1.5 * t};
+    const bool b_ok = t % 2 == 0;
+    const double b[3] = {10.0, 20.0 + t, 30.0};
+    auto point = [&](const double* p, bool ok, int residual) {
+      const int word = ok ? residual : -1;
+      if (floats) {
+        for (int k = 0; k < 3; ++k) e.f32(static_cast<float>(p[k]));
+        e.f32(static_cast<float>(word));
+      } else {
+        for (int k = 0; k < 3; ++k) e.u16(static_cast<int>(std::lround(p[k] / 0.5)));
+        e.u16(word);
+      }
+    };
+    point(a, true, 3);
+    point(b, b_ok, 0);
+    for (int k = 0; k < analog; ++k) {
+      if (floats) {
+        e.f32(1.0f);
+      } else {
+        e.u16(1);
+      }
+    }
+  }
+  return e.out;
+}
+
+std::uint64_t error_offset(const std::vector<std::uint8_t>& bytes) {
+  try {
+    parse_c3d(bytes, "bad.c3d");
+  } catch (const ParseError& e) {
+    EXPECT_TRUE(e.byte_offset().has_value()) << e.what();
+    EXPECT_NE(std::string(e.what()).find("bad.c3d"), std::string::npos);
+    return e.byte_offset().value_or(~0ull);
+  }
+  ADD_FAILURE() << "no ParseError";
+  return ~0ull;
+}
+
+}  // namespace
+
+TEST(C3dReader, AllProcessorsAndStoragesDecodeTheSame) {
+  for (auto proc : {C3dProcessor::kIntel, C3dProcessor::kDec, C3dProcessor::kMips}) {
+    for (bool floats : {false, true}) {
+      SCOPED_TRACE(std::string(to_string(proc)) + (floats ? " float" : " int"));
+      const auto bytes = make_c3d(proc, floats, 5, -1, 3);
+      const C3dFile c = parse_c3d(bytes, "synthetic.c3d");
+      EXPECT_EQ(c.processor, proc);
+      EXPECT_EQ(c.float_storage, floats);
+      ASSERT_EQ(c.frame_count(), 5);
+      ASSERT_EQ(c.labels, (std::vector<std::string>{"A", "B"}));
+      EXPECT_EQ(c.units, "mm");
+      EXPECT_DOUBLE_EQ(c.rate, 120.0);  // POINT:RATE wins over the header
+      EXPECT_EQ(c.analog_per_frame, 3);
+      for (int t = 0; t < 5; ++t) {
+        EXPECT_NEAR(c.point(t, 0).x(), 0.5 * t, 1e-6);
+        EXPECT_NEAR(c.point(t, 0).y(), 1.0 * t, 1e-6);
+        EXPECT_NEAR(c.point(t, 0).z(), -1.5 * t, 1e-6);
+        EXPECT_EQ(c.valid(t, 0), 1);
+        EXPECT_NEAR(c.residuals(t, 0), 1.5, 1e-6);  // word 3 × |scale|
+        EXPECT_EQ(c.valid(t, 1), t % 2 == 0 ? 1 : 0);
+        if (t % 2 == 0) {
+          EXPECT_NEAR(c.point(t, 1).y(), 20.0 + t, 1e-6);
+        }
+      }
+    }
+  }
+}
+
+TEST(C3dReader, DecFloatIsConvertedNotByteSwapped) {
+  // 1.0 in VAX F-float is the word pair 0x4080 0x0000, stored little-endian: 80 40 00 00.
+  auto bytes = make_c3d(C3dProcessor::kDec, true, 1);
+  const std::size_t first = 3 * 512;
+  bytes[first + 0] = 0x80;
+  bytes[first + 1] = 0x40;
+  bytes[first + 2] = 0x00;
+  bytes[first + 3] = 0x00;
+  // -2.5: IEEE 0xC0200000 ×4 → 0xC1200000; VAX words 0xC120 0x0000 → bytes 20 C1 00 00.
+  bytes[first + 4] = 0x20;
+  bytes[first + 5] = 0xC1;
+  bytes[first + 6] = 0x00;
+  bytes[first + 7] = 0x00;
+  const C3dFile c = parse_c3d(bytes, "dec.c3d");
+  EXPECT_EQ(c.point(0, 0).x(), 1.0);
+  EXPECT_EQ(c.point(0, 0).y(), -2.5);
+}
+
+TEST(C3dReader, ShortDataSectionIsReadToItsEndWithAWarning) {
+  auto bytes = make_c3d(C3dProcessor::kIntel, true, 10, 20);
+  bytes.resize(bytes.size() - 7);  // and a torn last frame
+  const C3dFile c = parse_c3d(bytes, "short.c3d");
+  EXPECT_EQ(c.frame_count(), 9);
+  ASSERT_EQ(c.warnings.size(), 1u);
+  EXPECT_NE(c.warnings[0].find("promises 20"), std::string::npos);
+}
+
+TEST(C3dReader, MalformedInputNamesTheByteOffset) {
+  const auto good = make_c3d(C3dProcessor::kIntel, false, 3);
+  EXPECT_EQ(error_offset({good.begin(), good.begin() + 100}), 0u);  // truncated header
+  auto bad_key = good;
+  bad_key[1] = 0x51;
+  EXPECT_EQ(error_offset(bad_key), 1u);
+  auto bad_proc = good;
+  bad_proc[512 + 3] = 99;
+  EXPECT_EQ(error_offset(bad_proc), 515u);
+  auto bad_block = good;
+  bad_block[0] = 200;  // parameter section far past the end
+  EXPECT_EQ(error_offset(bad_block), 199u * 512u);
+  // A parameter that declares 255×255 floats: checked against the file size, not allocated.
+  auto huge = good;
+  // POINT group entry: 4+(2+5+2+1)=14 bytes in; USED entry header then type at +2+4+2.
+  const std::size_t used_type = 512 + 4 + 1 + 1 + 5 + 2 + 1 + 1 + 1 + 4 + 2;
+  ASSERT_EQ(huge[used_type], 2);
+  huge[used_type] = 4;
+  huge[used_type + 1] = 2;  // two dimensions...
+  huge[used_type + 2] = 255;
+  huge[used_type + 3] = 255;
+  auto truncated = huge;
+  truncated.resize(1100);
+  EXPECT_EQ(error_offset(truncated), used_type + 4);
+  auto bad_type = good;
+  bad_type[used_type] = 3;
+  EXPECT_EQ(error_offset(bad_type), used_type);
+  auto bad_data_start = good;
+  bad_data_start[16] = 1;
+  bad_data_start[17] = 0;
+  EXPECT_EQ(error_offset(bad_data_start), 16u);
+}
+
+TEST(C3dWriter, RoundTripsThroughTheReader) {
+  test::TempDir dir;
+  const auto path = dir.path() / "out.c3d";
+  {
+    C3dWriter w(path, {"LFHD", "RFHD", "C7"}, 120.0, "m");
+    for (int t = 0; t < 30; ++t) {
+      const double xyz[9] = {0.1 * t, 1, 2, 3, 4, 5, -1, -2, -3.25};
+      const std::uint8_t valid[3] = {1, static_cast<std::uint8_t>(t % 3 != 0), 1};
+      const float res[3] = {0.0f, 2.0f, 7.0f};
+      w.append(xyz, valid, res);
+    }
+    EXPECT_EQ(w.frames_written(), 30);
+  }
+  const C3dFile c = read_c3d(path);
+  EXPECT_EQ(c.labels, (std::vector<std::string>{"LFHD", "RFHD", "C7"}));
+  EXPECT_EQ(c.units, "m");
+  EXPECT_DOUBLE_EQ(c.rate, 120.0);
+  ASSERT_EQ(c.frame_count(), 30);
+  EXPECT_TRUE(c.warnings.empty());
+  EXPECT_NEAR(c.point(29, 0).x(), 2.9, 1e-6);
+  EXPECT_EQ(c.point(5, 2).z(), -3.25);
+  EXPECT_EQ(c.valid(3, 1), 0);
+  EXPECT_EQ(c.valid(4, 1), 1);
+  EXPECT_EQ(c.residuals(4, 2), 7.0f);
+  EXPECT_EQ(c.parameter("POINT", "FRAMES")->numbers.at(0), 30.0);
+}
+
+TEST(C3dWriter, MoreThan65535Frames) {
+  test::TempDir dir;
+  const auto path = dir.path() / "long.c3d";
+  {
+    C3dWriter w(path, {"M"}, 1000.0);
+    for (int t = 0; t < 70000; ++t) {
+      const double xyz[3] = {static_cast<double>(t % 1000), 0, 0};
+      w.append(xyz);
+    }
+  }
+  const C3dFile c = read_c3d(path);
+  ASSERT_EQ(c.frame_count(), 70000);
+  EXPECT_EQ(c.point(69999, 0).x(), 999.0);
+  EXPECT_TRUE(c.warnings.empty());
+}
+
+TEST(C3dWriter, UnfinishedRecordingStillReads) {
+  test::TempDir dir;
+  const auto path = dir.path() / "cut.c3d";
+  C3dWriter w(path, {"M"}, 100.0);
+  const double xyz[3] = {1, 2, 3};
+  for (int i = 0; i < 4; ++i) w.append(xyz);
+  w.flush();
+  // Not finished: the header still says 0 frames, the data section holds 4.
+  EXPECT_EQ(read_c3d(path).frame_count(), 0);
+  C3dReadOptions o;
+  o.trust_data_size = true;
+  const C3dFile cut = read_c3d(path, o);
+  EXPECT_EQ(cut.frame_count(), 4);
+  EXPECT_EQ(cut.warnings.size(), 1u);
+  w.finish();
+  EXPECT_EQ(read_c3d(path).frame_count(), 4);
+  EXPECT_THROW(w.append(xyz), Error);
+}
