@@ -7,6 +7,7 @@ SequenceTracker::Result SequenceTracker::observe(std::uint64_t seq) {
   if (!started_) {
     started_ = true;
     highest_ = seq;
+    first_ = seq;
     seen_.reset();
     seen_.set(seq % kWindow);
     return r;
@@ -36,7 +37,7 @@ SequenceTracker::Result SequenceTracker::observe(std::uint64_t seq) {
     return r;
   }
   seen_.set(seq % kWindow);
-  --drops_;
+  if (seq > first_) --drops_;  // it was counted missing; before the first frame it was not
   ++late_;
   r.verdict = Verdict::kLate;
   return r;

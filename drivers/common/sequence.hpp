@@ -25,6 +25,7 @@ class SequenceTracker {
   };
 
   Result observe(std::uint64_t seq);
+  // Forgets the window (a new session: the device restarted its counter); counts are kept.
   void reset();
   std::uint64_t drops() const { return drops_; }
   std::uint64_t late() const { return late_; }
@@ -35,6 +36,7 @@ class SequenceTracker {
  private:
   bool started_ = false;
   std::uint64_t highest_ = 0;
+  std::uint64_t first_ = 0;
   std::bitset<kWindow> seen_;  // seen_[s % kWindow] for s in (highest_ - kWindow, highest_]
   std::uint64_t drops_ = 0, late_ = 0, duplicates_ = 0, stale_ = 0;
 };

@@ -243,6 +243,13 @@ void HubEmulator::session(int fd) {
       if (!send(t)) break;
     }
 
+    if (streaming && exhausted && held) {  // the end of the stream releases a held frame
+      if (!write_all(fd, *held, shutdown_)) break;
+      held.reset();
+      std::lock_guard lock(mutex_);
+      ++counts_.sent;
+      --counts_.reordered;  // nothing overtook it: it arrives in order
+    }
     if (!streaming || exhausted) continue;
     if (options_.realtime) {
       const double due_hub =
@@ -285,14 +292,14 @@ void HubEmulator::session(int fd) {
       w.residual = static_cast<float>(residual);
       mp.markers.push_back(w);
     }
-    const bool drop =
-        plan.drop.count(index) || (plan.drop_prob > 0 && uni(fault_rng) < plan.drop_prob);
-    const bool dup = plan.duplicate.count(index) ||
-                     (plan.duplicate_prob > 0 && uni(fault_rng) < plan.duplicate_prob);
-    const bool corrupt =
-        plan.corrupt.count(index) || (plan.corrupt_prob > 0 && uni(fault_rng) < plan.corrupt_prob);
-    const bool reorder = !held && (plan.reorder.count(index) ||
-                                   (plan.reorder_prob > 0 && uni(fault_rng) < plan.reorder_prob));
+    // One fault per frame, in this priority, so every fault has exactly one visible effect.
+    auto pick = [&](const std::set<std::uint64_t>& set, double prob) {
+      return set.count(index) > 0 || (prob > 0 && uni(fault_rng) < prob);
+    };
+    const bool drop = pick(plan.drop, plan.drop_prob);
+    const bool corrupt = !drop && pick(plan.corrupt, plan.corrupt_prob);
+    const bool reorder = !drop && !corrupt && !held && pick(plan.reorder, plan.reorder_prob);
+    const bool dup = !drop && !corrupt && !reorder && pick(plan.duplicate, plan.duplicate_prob);
     std::vector<std::uint8_t> bytes;
     if (corrupt) {
       // Flip one payload bit before framing: the frame stays valid COBS, the CRC must catch it.
@@ -319,7 +326,7 @@ void HubEmulator::session(int fd) {
       } else {
         ok = write_all(fd, bytes, shutdown_);
         sent += ok;
-        if (ok && held) {
+        if (ok && held && !corrupt) {  // overtaken only by a frame the host will see
           ok = write_all(fd, *held, shutdown_);
           sent += ok;
           held.reset();
@@ -344,9 +351,13 @@ void HubEmulator::session(int fd) {
       counts_.sent += sent;
       counts_.occluded += occluded;
       if (drop) ++counts_.dropped;
-      if (dup && !drop && !reorder) ++counts_.duplicated;
-      if (corrupt && !drop) ++counts_.corrupted;
-      if (reorder && !drop) ++counts_.reordered;
+      if (dup) ++counts_.duplicated;
+      if (corrupt) ++counts_.corrupted;
+      if (reorder) ++counts_.reordered;
+      if (unplug && held) {  // the held-back frame dies with the link: it is a drop after all
+        --counts_.reordered;
+        ++counts_.dropped;
+      }
       if (unplug) {
         ++counts_.unplugs;
         unplugged_until_ = stage::monotonic_now_ns() + down.count() * 1'000'000;
@@ -355,6 +366,17 @@ void HubEmulator::session(int fd) {
     if (!ok) break;
     if (unplug) {
       logger()->info("{}: unplugged for {} ms", options_.serial, down.count());
+      // Close gracefully so what was sent before the unplug still arrives: closing with unread
+      // input would make the kernel reset the socket and discard it, and the injected-fault
+      // counts would no longer be exact.
+      ::shutdown(fd, SHUT_WR);
+      const auto limit = std::chrono::steady_clock::now() + std::chrono::milliseconds(500);
+      while (std::chrono::steady_clock::now() < limit) {
+        pollfd q{fd, POLLIN, 0};
+        if (::poll(&q, 1, 20) <= 0) continue;
+        std::uint8_t sink[512];
+        if (::recv(fd, sink, sizeof sink, 0) <= 0) break;
+      }
       break;
     }
   }

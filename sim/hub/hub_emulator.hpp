@@ -7,7 +7,9 @@
 //
 // Fault accounting: the deterministic plan (frame indices) gives exact host-side counts:
 //   host drops == dropped + corrupted,  duplicates == duplicated,  late == reordered,
-//   crc errors == corrupted,  reconnects == unplugs.
+//   crc errors == corrupted,  reconnects == unplugs,
+// plus queue_drops in drops when the host stops reading in real-time mode (the hub's queue
+// overflows, as Telemetry reports). One fault per frame: drop > corrupt > reorder > duplicate.
 // Frame indices count generated frames over the emulator's lifetime (they do not restart on
 // replug, while the wire frame counter does, like a power-cycled hub).
 #include <atomic>

@@ -181,12 +181,12 @@ void HubMarkerSource::run() {
     options_.backoff.reset();
     while (!stop_) {
       if (!sleep_unless_stopped(options_.backoff.next())) break;
+      sequence_.reset();  // a replugged hub restarts its frame counter
+      unwrap_.reset();
       Status c = transport_->connect();
       if (c) c = handshake();
       if (c) c = command(hub::Start{});
       if (c) {
-        sequence_.reset();  // a replugged hub restarts its frame counter
-        unwrap_.reset();
         health_.add_reconnect();
         health_.set_state(DeviceState::kStreaming);
         logger()->info("{}: reconnected to {}", options_.id, transport_->describe());
