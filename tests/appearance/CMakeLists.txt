@@ -2,3 +2,9 @@ toonstage_test(toonstage_appearance_tests
   SOURCES camera_test.cpp
   DEPS toonstage_core_appearance
   LABELS unit)
+
+# Projective colour needs rendered frames and depth maps (llvmpipe), and the simulated performer.
+toonstage_test(toonstage_appearance_colour_tests
+  SOURCES projective_colour_test.cpp
+  DEPS toonstage_core_appearance toonstage_core_render toonstage_sim_performer
+  LABELS sim)
