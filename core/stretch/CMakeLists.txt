@@ -1,0 +1,4 @@
+#The stretchable skeletal optimisation(§3.2) : skeletal Laplacian, prefactored solver,
+#constraint sources and the clip pipeline.
+toonstage_library(toonstage_core_stretch SOURCES stretch_solver.cpp DEPS toonstage_core_motion
+                      toonstage_core_common Eigen3::Eigen)
