@@ -13,13 +13,21 @@ set(_host_sources
   config_reader.cpp
   config.cpp
   latency_stats.cpp
+  broadcaster.cpp
+  auth.cpp
+  monitor_server.cpp
+  monitor_page.cpp
+  osc_sender.cpp
+  journal.cpp
+  recorder.cpp
+  notify.cpp
   "${CMAKE_CURRENT_BINARY_DIR}/embedded_config.cpp")
 
 toonstage_library(toonstage_host
   SOURCES ${_host_sources}
   DEPS toonstage_core_common toonstage_core_stage toonstage_core_motion yaml-cpp
-       nlohmann_json::nlohmann_json Threads::Threads
-  PRIVATE_DEPS ZLIB::ZLIB)
+       nlohmann_json::nlohmann_json Threads::Threads opencv_core opencv_imgcodecs opencv_videoio
+  PRIVATE_DEPS ZLIB::ZLIB PkgConfig::HTTPLIB PkgConfig::LIBLO PkgConfig::LIBSYSTEMD)
 
 toonstage_executable(toonstaged
   SOURCES main.cpp

@@ -114,7 +114,7 @@ bool apply_json(const nlohmann::json& patch, LiveParams& base, std::string* erro
   for (const auto& [key, value] : patch.items()) {
     const auto& specs = live_param_specs();
     auto it = std::find_if(specs.begin(), specs.end(),
-                           [&](const LiveParamSpec& s) { return key == s.key; });
+                           [&name = key](const LiveParamSpec& s) { return name == s.key; });
     if (it == specs.end()) return bad("unknown parameter '" + key + "'");
     const LiveParamSpec& s = *it;
     FieldRef f = field(next, key);
@@ -341,4 +341,20 @@ DaemonConfig default_config() {
   return c;
 }
 
+}  // namespace toonstage::host
+
+namespace toonstage::host {
+nlohmann::json live_params_document(const LiveParams& p) {
+  nlohmann::json schema = nlohmann::json::array();
+  for (const auto& s : live_param_specs()) {
+    nlohmann::json e{{"key", s.key}, {"type", s.type}, {"help", s.help}};
+    if (std::string(s.type) != "boolean") {
+      e["min"] = s.min;
+      e["max"] = s.max;
+    }
+    if (std::string(s.type) == "choice") e["choices"] = split_choices(s.choices);
+    schema.push_back(std::move(e));
+  }
+  return {{"params", to_json(p)}, {"schema", std::move(schema)}};
+}
 }  // namespace toonstage::host

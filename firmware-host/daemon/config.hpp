@@ -162,3 +162,8 @@ const std::string& embedded_sim_stage_yaml();
 DaemonConfig default_config();
 
 }  // namespace toonstage::host
+
+namespace toonstage::host {
+// {"params": to_json(p), "schema": [{key, type, min, max, choices, help}...]} for GET /api/params.
+nlohmann::json live_params_document(const LiveParams& p);
+}  // namespace toonstage::host

@@ -1,4 +1,4 @@
 toonstage_test(toonstage_daemon_tests
-  SOURCES config_test.cpp
+  SOURCES config_test.cpp queue_stats_test.cpp auth_test.cpp recorder_test.cpp
   DEPS toonstage_host
   LABELS unit)

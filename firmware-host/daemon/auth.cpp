@@ -1,0 +1,134 @@
+#include "firmware-host/daemon/auth.hpp"
+
+#include <fcntl.h>
+#include <sys/random.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+
+namespace toonstage::host {
+
+bool constant_time_equal(std::string_view a, std::string_view b) {
+  // Walk the longer length so the loop's duration does not reveal a matching prefix.
+  const std::size_t n = std::max(a.size(), b.size());
+  volatile unsigned char diff = static_cast<unsigned char>(a.size() != b.size());
+  for (std::size_t i = 0; i < n; ++i) {
+    const unsigned char x = i < a.size() ? static_cast<unsigned char>(a[i]) : 0;
+    const unsigned char y = i < b.size() ? static_cast<unsigned char>(b[i]) : 0;
+    diff = static_cast<unsigned char>(diff | (x ^ y));
+  }
+  return diff == 0;
+}
+
+bool bearer_matches(std::string_view header_value, std::string_view token) {
+  constexpr std::string_view kScheme = "Bearer ";
+  if (token.empty() || header_value.size() < kScheme.size()) return false;
+  for (std::size_t i = 0; i < kScheme.size(); ++i) {
+    if (std::tolower(static_cast<unsigned char>(header_value[i])) !=
+        std::tolower(static_cast<unsigned char>(kScheme[i])))
+      return false;
+  }
+  return constant_time_equal(header_value.substr(kScheme.size()), token);
+}
+
+bool is_loopback_address(const std::string& host) {
+  return host == "localhost" || host == "::1" || host.rfind("127.", 0) == 0;
+}
+
+bool is_safe_take_name(std::string_view name) {
+  if (name.empty() || name.size() > 64 || name[0] == '.') return false;
+  for (char c : name) {
+    const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
+                    c == '.' || c == '_' || c == '-';
+    if (!ok) return false;
+  }
+  return true;
+}
+
+namespace {
+
+Status errno_status(const std::string& what, const std::filesystem::path& p) {
+  return {Status::Code::kIo, what + " " + p.string() + ": " + std::strerror(errno)};
+}
+
+Status create_token_file(const std::filesystem::path& file) {
+  unsigned char raw[24];
+  std::size_t got = 0;
+  while (got < sizeof raw) {
+    const ssize_t n = getrandom(raw + got, sizeof raw - got, 0);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      return errno_status("getrandom for", file);
+    }
+    got += static_cast<std::size_t>(n);
+  }
+  static const char* hex = "0123456789abcdef";
+  std::string token;
+  for (unsigned char b : raw) {
+    token += hex[b >> 4];
+    token += hex[b & 15];
+  }
+  token += '\n';
+  std::error_code ec;
+  if (file.has_parent_path()) std::filesystem::create_directories(file.parent_path(), ec);
+  // O_EXCL: never follow or clobber something that appeared meanwhile.
+  const int fd = ::open(file.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC | O_NOFOLLOW, 0600);
+  if (fd < 0) return errno_status("cannot create token file", file);
+  const ssize_t w = ::write(fd, token.data(), token.size());
+  const bool ok = w == static_cast<ssize_t>(token.size()) && ::fsync(fd) == 0;
+  ::close(fd);
+  if (!ok) return errno_status("cannot write token file", file);
+  return Status::ok();
+}
+
+}  // namespace
+
+Status load_token(const std::filesystem::path& file, bool create, std::string* token) {
+  struct stat st {};
+  if (::lstat(file.c_str(), &st) != 0) {
+    if (errno == ENOENT && create) {
+      if (Status s = create_token_file(file); !s) return s;
+      if (::lstat(file.c_str(), &st) != 0) return errno_status("cannot stat", file);
+    } else {
+      return {Status::Code::kNotFound, "token file " + file.string() + ": " + std::strerror(errno)};
+    }
+  }
+  if (!S_ISREG(st.st_mode)) {
+    return {Status::Code::kPermission, "token file " + file.string() + " is not a regular file"};
+  }
+  if ((st.st_mode & 077) != 0) {
+    char mode[8];
+    std::snprintf(mode, sizeof mode, "%04o", static_cast<unsigned>(st.st_mode & 07777));
+    return {Status::Code::kPermission, "token file " + file.string() + " has mode " + mode +
+                                           ": group/others must have no access (chmod 600)"};
+  }
+  if (st.st_uid != ::geteuid()) {
+    return {Status::Code::kPermission,
+            "token file " + file.string() + " is owned by uid " + std::to_string(st.st_uid) +
+                ", not by the daemon's user (uid " + std::to_string(::geteuid()) + ")"};
+  }
+  const int fd = ::open(file.c_str(), O_RDONLY | O_CLOEXEC | O_NOFOLLOW);
+  if (fd < 0) return errno_status("cannot open token file", file);
+  char buf[512];
+  const ssize_t n = ::read(fd, buf, sizeof buf);
+  ::close(fd);
+  if (n < 0) return errno_status("cannot read token file", file);
+  std::string t(buf, static_cast<std::size_t>(n));
+  while (!t.empty() && (t.back() == '\n' || t.back() == '\r' || t.back() == ' ')) t.pop_back();
+  if (t.size() < 16 || t.size() >= sizeof buf - 1) {
+    return {Status::Code::kInvalidArgument,
+            "token file " + file.string() + " must hold one token of 16 to 500 characters"};
+  }
+  for (char c : t) {
+    if (c <= ' ' || c > '~') {
+      return {Status::Code::kInvalidArgument,
+              "token file " + file.string() + ": the token must be printable ASCII, no spaces"};
+    }
+  }
+  *token = std::move(t);
+  return Status::ok();
+}
+
+}  // namespace toonstage::host

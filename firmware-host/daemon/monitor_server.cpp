@@ -1,0 +1,337 @@
+#include "firmware-host/daemon/monitor_server.hpp"
+
+#include <chrono>
+
+#include "core/common/log.hpp"
+#include "core/stage/frames.hpp"
+#include "firmware-host/daemon/auth.hpp"
+
+// Last: it pulls in <resolv.h>, whose `_res` macro breaks Eigen headers included after it.
+#include <httplib.h>
+
+namespace toonstage::host {
+
+namespace {
+constexpr const char* kBoundary = "toonframe";
+using namespace std::chrono_literals;
+
+void json_reply(httplib::Response& res, int status, const nlohmann::json& body) {
+  res.status = status;
+  res.set_content(body.dump(), "application/json");
+}
+
+void error_reply(httplib::Response& res, int status, const std::string& message) {
+  json_reply(res, status, nlohmann::json{{"error", message}});
+}
+
+int http_status(const Status& s) {
+  switch (s.code()) {
+    case Status::Code::kInvalidArgument: return 400;
+    case Status::Code::kNotFound: return 404;
+    case Status::Code::kBusy: return 409;
+    case Status::Code::kPermission: return 403;
+    case Status::Code::kUnsupported: return 501;
+    default: return 500;
+  }
+}
+}  // namespace
+
+struct MonitorServer::Impl {
+  Impl(const MonitorOptions& o)
+      : mjpeg(o.max_clients, o.client_buffer), sse(o.max_clients, o.client_buffer) {}
+  httplib::Server server;
+  Broadcaster mjpeg;
+  Broadcaster sse;
+  std::atomic<std::size_t> streaming{0};
+  std::atomic<std::uint64_t> requests{0}, unauthorized{0}, bad_requests{0}, rejected{0};
+  std::atomic<bool> stopping{false};
+};
+
+MonitorServer::MonitorServer(MonitorOptions options, MonitorHandlers handlers)
+    : options_(std::move(options)),
+      handlers_(std::move(handlers)),
+      impl_(std::make_unique<Impl>(options_)) {}
+
+MonitorServer::~MonitorServer() {
+  stop();
+}
+
+Status MonitorServer::start() {
+  auto logger = log::get("monitor");
+  auto& svr = impl_->server;
+  Impl* impl = impl_.get();
+  const MonitorOptions& opt = options_;
+  MonitorHandlers& h = handlers_;
+
+  // Nagle + delayed ACK otherwise stall every small response by ~40 ms (NOTES.md).
+  svr.set_tcp_nodelay(true);
+  svr.set_payload_max_length(opt.max_request_bytes);
+  svr.set_read_timeout(5, 0);
+  svr.set_write_timeout(5, 0);
+  svr.set_keep_alive_max_count(100);
+  svr.set_keep_alive_timeout(5);
+  // Streaming clients each hold a worker; keep some for plain requests beyond the limit.
+  const std::size_t workers = opt.max_clients * 2 + 4;
+  svr.new_task_queue = [workers] { return new httplib::ThreadPool(workers); };
+  svr.set_default_headers({{"X-Content-Type-Options", "nosniff"}, {"Cache-Control", "no-store"}});
+  svr.set_pre_routing_handler([impl](const httplib::Request&, httplib::Response&) {
+    impl->requests.fetch_add(1, std::memory_order_relaxed);
+    return httplib::Server::HandlerResponse::Unhandled;
+  });
+  svr.set_error_handler([](const httplib::Request&, httplib::Response& res) {
+    if (res.body.empty()) {
+      const std::string msg = res.status == 404   ? "no such endpoint"
+                              : res.status == 413 ? "request body too large"
+                              : res.status == 405 ? "method not allowed"
+                                                  : "HTTP " + std::to_string(res.status);
+      res.set_content(nlohmann::json{{"error", msg}}.dump(), "application/json");
+    }
+  });
+  svr.set_exception_handler(
+      [logger](const httplib::Request& req, httplib::Response& res, std::exception_ptr ep) {
+        std::string what = "internal error";
+        try {
+          if (ep) std::rethrow_exception(ep);
+        } catch (const std::exception& e) {
+          what = e.what();
+        } catch (...) {
+        }
+        logger->error("{} {}: {}", req.method, req.path, what);
+        error_reply(res, 500, "internal error");
+      });
+
+  auto authorized = [impl, &opt](const httplib::Request& req, httplib::Response& res) {
+    if (bearer_matches(req.get_header_value("Authorization"), opt.token)) return true;
+    impl->unauthorized.fetch_add(1, std::memory_order_relaxed);
+    res.set_header("WWW-Authenticate", "Bearer realm=\"toonstaged\"");
+    error_reply(res, 401,
+                "this request needs 'Authorization: Bearer TOKEN' (see monitor.token_file)");
+    return false;
+  };
+  // Parses a JSON object body; answers 415/400 itself on failure.
+  auto json_body = [impl](const httplib::Request& req, httplib::Response& res, nlohmann::json* out,
+                          bool allow_empty) {
+    if (req.body.empty() && allow_empty) {
+      *out = nlohmann::json::object();
+      return true;
+    }
+    const std::string ct = req.get_header_value("Content-Type");
+    if (ct.rfind("application/json", 0) != 0) {
+      impl->bad_requests.fetch_add(1, std::memory_order_relaxed);
+      error_reply(res, 415, "Content-Type must be application/json");
+      return false;
+    }
+    try {
+      *out = nlohmann::json::parse(req.body);
+    } catch (const nlohmann::json::parse_error& e) {
+      impl->bad_requests.fetch_add(1, std::memory_order_relaxed);
+      error_reply(res, 400, std::string("invalid JSON: ") + e.what());
+      return false;
+    }
+    if (!out->is_object()) {
+      impl->bad_requests.fetch_add(1, std::memory_order_relaxed);
+      error_reply(res, 400, "the body must be a JSON object");
+      return false;
+    }
+    return true;
+  };
+  auto reserve_client = [impl, &opt]() {
+    std::size_t n = impl->streaming.load();
+    while (n < opt.max_clients) {
+      if (impl->streaming.compare_exchange_weak(n, n + 1)) return true;
+    }
+    impl->rejected.fetch_add(1, std::memory_order_relaxed);
+    return false;
+  };
+
+  svr.Get("/", [](const httplib::Request&, httplib::Response& res) {
+    res.set_content(monitor_page_html(), "text/html; charset=utf-8");
+  });
+
+  svr.Get("/stream.mjpeg", [impl, reserve_client](const httplib::Request&, httplib::Response& res) {
+    if (!reserve_client()) return error_reply(res, 503, "too many streaming clients");
+    std::shared_ptr<Broadcaster::Subscription> sub = impl->mjpeg.subscribe(true);
+    if (!sub) {
+      impl->streaming.fetch_sub(1);
+      return error_reply(res, 503, "too many streaming clients");
+    }
+    res.set_chunked_content_provider(
+        std::string("multipart/x-mixed-replace; boundary=") + kBoundary,
+        [impl, sub](std::size_t, httplib::DataSink& sink) {
+          auto m = sub->queue().pop(500ms);
+          if (!m) {
+            if (sub->queue().closed() || impl->stopping) {
+              sink.done();
+            }
+            return true;
+          }
+          return sink.write((*m)->data(), (*m)->size());
+        },
+        [impl](bool) { impl->streaming.fetch_sub(1); });
+  });
+
+  svr.Get("/events", [impl, reserve_client, &h](const httplib::Request&, httplib::Response& res) {
+    if (!reserve_client()) return error_reply(res, 503, "too many streaming clients");
+    std::shared_ptr<Broadcaster::Subscription> sub = impl->sse.subscribe(false);
+    if (!sub) {
+      impl->streaming.fetch_sub(1);
+      return error_reply(res, 503, "too many streaming clients");
+    }
+    auto first = std::make_shared<std::string>("retry: 1000\n\n");
+    if (h.skeleton_json) {
+      const std::string sk = h.skeleton_json();
+      if (!sk.empty()) *first += "event: skeleton\ndata: " + sk + "\n\n";
+    }
+    auto idle = std::make_shared<int>(0);
+    res.set_chunked_content_provider(
+        "text/event-stream",
+        [impl, sub, first, idle](std::size_t, httplib::DataSink& sink) {
+          if (!first->empty()) {
+            const bool ok = sink.write(first->data(), first->size());
+            first->clear();
+            if (!ok) return false;
+          }
+          auto m = sub->queue().pop(250ms);
+          if (!m) {
+            if (sub->queue().closed() || impl->stopping) {
+              sink.done();
+              return true;
+            }
+            // A comment every second finds clients that went away without a FIN.
+            if (++*idle >= 4) {
+              *idle = 0;
+              static const char ping[] = ": ping\n\n";
+              return sink.write(ping, sizeof ping - 1);
+            }
+            return true;
+          }
+          *idle = 0;
+          return sink.write((*m)->data(), (*m)->size());
+        },
+        [impl](bool) { impl->streaming.fetch_sub(1); });
+  });
+
+  svr.Get("/api/status", [&h](const httplib::Request&, httplib::Response& res) {
+    if (!h.status) return error_reply(res, 503, "status unavailable");
+    json_reply(res, 200, h.status());
+  });
+  svr.Get("/api/clock", [](const httplib::Request&, httplib::Response& res) {
+    json_reply(res, 200, nlohmann::json{{"monotonic_ns", stage::monotonic_now_ns()}});
+  });
+  svr.Get("/metrics", [&h](const httplib::Request&, httplib::Response& res) {
+    if (!h.metrics) return error_reply(res, 503, "metrics unavailable");
+    res.set_content(h.metrics(), "text/plain; version=0.0.4; charset=utf-8");
+  });
+  svr.Get("/api/params", [&h](const httplib::Request&, httplib::Response& res) {
+    if (!h.params) return error_reply(res, 503, "parameters unavailable");
+    json_reply(res, 200, h.params());
+  });
+  svr.Put("/api/params",
+          [&h, authorized, json_body, impl](const httplib::Request& req, httplib::Response& res) {
+            if (!authorized(req, res)) return;
+            nlohmann::json patch;
+            if (!json_body(req, res, &patch, false)) return;
+            if (!h.set_params) return error_reply(res, 503, "parameters unavailable");
+            std::string err;
+            if (!h.set_params(patch, &err)) {
+              impl->bad_requests.fetch_add(1, std::memory_order_relaxed);
+              return error_reply(res, 422, err);
+            }
+            json_reply(res, 200, h.params ? h.params() : nlohmann::json::object());
+          });
+  svr.Get("/api/takes", [&h](const httplib::Request&, httplib::Response& res) {
+    if (!h.takes) return error_reply(res, 503, "recorder unavailable");
+    json_reply(res, 200, h.takes());
+  });
+  svr.Post("/api/takes", [&h, authorized, json_body](const httplib::Request& req,
+                                                     httplib::Response& res) {
+    if (!authorized(req, res)) return;
+    nlohmann::json body;
+    if (!json_body(req, res, &body, true)) return;
+    std::string name;
+    for (const auto& [k, v] : body.items()) {
+      if (k != "name") return error_reply(res, 422, "unknown field '" + k + "' (only 'name')");
+      if (!v.is_string()) return error_reply(res, 422, "'name' must be a string");
+      name = v.get<std::string>();
+    }
+    if (!name.empty() && !is_safe_take_name(name)) {
+      return error_reply(res, 422,
+                         "take names are 1-64 characters of [A-Za-z0-9._-], not starting with '.'");
+    }
+    if (!h.start_take) return error_reply(res, 503, "recorder unavailable");
+    nlohmann::json out;
+    const Status s = h.start_take(name, &out);
+    if (!s) return error_reply(res, http_status(s), s.message());
+    json_reply(res, 201, out);
+  });
+  svr.Post("/api/takes/stop",
+           [&h, authorized](const httplib::Request& req, httplib::Response& res) {
+             if (!authorized(req, res)) return;
+             if (!h.stop_take) return error_reply(res, 503, "recorder unavailable");
+             nlohmann::json out;
+             const Status s = h.stop_take(&out);
+             if (!s) return error_reply(res, http_status(s), s.message());
+             json_reply(res, 200, out);
+           });
+
+  if (opt.port == 0) {
+    port_ = svr.bind_to_any_port(opt.bind);
+    if (port_ <= 0) return {Status::Code::kIo, "cannot bind " + opt.bind + " (any port)"};
+  } else {
+    if (!svr.bind_to_port(opt.bind, opt.port)) {
+      return {Status::Code::kBusy, "cannot bind " + opt.bind + ":" + std::to_string(opt.port) +
+                                       " (in use, or not an address of this machine)"};
+    }
+    port_ = opt.port;
+  }
+  if (!is_loopback_address(opt.bind)) {
+    logger->warn(
+        "monitor bound to {}:{}, wider than loopback: anyone on that network can watch; "
+        "changes still need the bearer token",
+        opt.bind, port_);
+  }
+  thread_ = std::thread([&svr] { svr.listen_after_bind(); });
+  for (int i = 0; i < 200 && !svr.is_running(); ++i) std::this_thread::sleep_for(5ms);
+  logger->info("monitor on http://{}:{}/", opt.bind, port_);
+  return Status::ok();
+}
+
+void MonitorServer::stop() {
+  if (!thread_.joinable()) return;
+  impl_->stopping = true;
+  impl_->mjpeg.close_all();
+  impl_->sse.close_all();
+  impl_->server.stop();
+  thread_.join();
+}
+
+void MonitorServer::publish_jpeg(const std::string& jpeg) {
+  auto part = std::make_shared<std::string>();
+  part->reserve(jpeg.size() + 128);
+  part->append("--").append(kBoundary).append("\r\nContent-Type: image/jpeg\r\nContent-Length: ");
+  part->append(std::to_string(jpeg.size())).append("\r\n\r\n").append(jpeg).append("\r\n");
+  impl_->mjpeg.publish(std::move(part));
+}
+
+void MonitorServer::publish_event(const char* event, const std::string& json) {
+  auto msg = std::make_shared<std::string>();
+  msg->reserve(json.size() + 32);
+  msg->append("event: ").append(event).append("\ndata: ").append(json).append("\n\n");
+  impl_->sse.publish(std::move(msg));
+}
+
+MonitorCounters MonitorServer::counters() const {
+  MonitorCounters c;
+  c.mjpeg_clients = impl_->mjpeg.clients();
+  c.sse_clients = impl_->sse.clients();
+  c.mjpeg_frames = impl_->mjpeg.published();
+  c.sse_events = impl_->sse.published();
+  c.client_drops = impl_->mjpeg.client_drops() + impl_->sse.client_drops();
+  c.rejected_clients = impl_->rejected.load();
+  c.requests = impl_->requests.load();
+  c.unauthorized = impl_->unauthorized.load();
+  c.bad_requests = impl_->bad_requests.load();
+  return c;
+}
+
+}  // namespace toonstage::host

@@ -1,0 +1,97 @@
+#pragma once
+// The operators' monitor: an HTTP server (cpp-httplib) with the live page, the toon MJPEG
+// stream, server-sent pose events, the JSON API and Prometheus metrics.
+//
+//   GET  /                 the monitor page (embedded)
+//   GET  /stream.mjpeg     multipart/x-mixed-replace JPEG toon frames
+//   GET  /events           text/event-stream: "skeleton" once, then "pose" per frame
+//   GET  /api/status       devices, queues, latency, lookahead, take
+//   GET  /api/params       live parameters + their schema
+//   PUT  /api/params       partial update (bearer token), JSON object of dotted keys
+//   GET  /api/takes        the recorder's takes
+//   POST /api/takes        start a take {"name": optional} (bearer token)
+//   POST /api/takes/stop   stop the current take (bearer token)
+//   GET  /api/clock        the daemon's CLOCK_MONOTONIC, for the page's delay display
+//   GET  /metrics          Prometheus text format
+//
+// Every state-changing request needs "Authorization: Bearer TOKEN" (constant-time compare).
+// Request bodies are limited; errors are JSON {"error": "..."} with a 4xx code. Streaming
+// clients are bounded (503 beyond) and each has its own small drop-oldest buffer.
+#include <nlohmann/json.hpp>
+
+#include <atomic>
+#include <functional>
+#include <memory>
+#include <string>
+#include <thread>
+
+#include "core/common/error.hpp"
+#include "firmware-host/daemon/broadcaster.hpp"
+
+namespace toonstage::host {
+
+struct MonitorOptions {
+  std::string bind = "127.0.0.1";
+  int port = 8080;  // 0 = any free port
+  std::string token;
+  std::string stage_name = "stage";
+  std::size_t max_clients = 16;
+  std::size_t client_buffer = 4;
+  std::size_t max_request_bytes = 16384;
+};
+
+// What the server asks the daemon for. Each may be empty (the endpoint then answers 503).
+struct MonitorHandlers {
+  std::function<nlohmann::json()> status;
+  std::function<std::string()> metrics;
+  std::function<nlohmann::json()> params;
+  // Validates and applies; false + message on a rejected patch (answered 422).
+  std::function<bool(const nlohmann::json&, std::string*)> set_params;
+  std::function<Status(const std::string& name, nlohmann::json* out)> start_take;
+  std::function<Status(nlohmann::json* out)> stop_take;
+  std::function<nlohmann::json()> takes;
+  // The first event a new /events client gets (skeleton topology), or "" for none.
+  std::function<std::string()> skeleton_json;
+};
+
+struct MonitorCounters {
+  std::size_t mjpeg_clients = 0, sse_clients = 0;
+  std::uint64_t mjpeg_frames = 0, sse_events = 0;
+  std::uint64_t client_drops = 0;  // frames/events a slow client never got
+  std::uint64_t rejected_clients = 0;
+  std::uint64_t requests = 0, unauthorized = 0, bad_requests = 0;
+};
+
+class MonitorServer {
+ public:
+  MonitorServer(MonitorOptions options, MonitorHandlers handlers);
+  ~MonitorServer();
+  MonitorServer(const MonitorServer&) = delete;
+  MonitorServer& operator=(const MonitorServer&) = delete;
+
+  // Binds and starts serving on a thread of its own. Warns when the address is not loopback.
+  Status start();
+  void stop();
+  int port() const { return port_; }
+  const std::string& bind_address() const { return options_.bind; }
+
+  // One encoded toon frame (JPEG bytes). Builds the multipart part once for all clients.
+  void publish_jpeg(const std::string& jpeg);
+  // One server-sent event; `json` must be a single line.
+  void publish_event(const char* event, const std::string& json);
+
+  MonitorCounters counters() const;
+
+ private:
+  struct Impl;
+  MonitorOptions options_;
+  MonitorHandlers handlers_;
+  std::unique_ptr<Impl> impl_;
+  std::thread thread_;
+  int port_ = 0;
+};
+
+// The embedded monitor page (HTML + JS).
+const std::string& monitor_page_html();
+
+}  // namespace toonstage::host
