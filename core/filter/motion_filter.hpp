@@ -1,0 +1,79 @@
+#pragma once
+// The cartoon filter applied to skeletal motion (BVH channel frames), without wrap-around
+// artefacts.
+//
+// Each joint's channels are mapped to a continuous signal before filtering and back after:
+// - position channels (root translation, or any joint's) are filtered as they are;
+// - a joint with three rotation channels about distinct axes is converted to a rotation vector
+//   (quaternion log), kept continuous over time: hemisphere-consistent quaternions, and of the
+//   equivalent vectors (θ + 2πk)·axis the one nearest the previous frame's. The three components
+//   are filtered and mapped back with exp, then to Euler angles in the joint's own channel order,
+//   choosing of the two Euler solutions and their 360° shifts the one nearest the input frame's
+//   angles (so output curves stay as continuous as the input's, gimbal flips included);
+// - other rotation layouts (one or two channels, repeated axes) are unwrapped by ±360° and
+//   filtered as angles.
+//
+// StreamingMotionFilter is the rolling-window form (the live pipeline); filter_motion() runs it
+// over a whole clip, so both give the same output.
+#include "core/filter/cartoon_filter.hpp"
+#include "core/motion/skeleton.hpp"
+
+#include <deque>
+#include <span>
+#include <vector>
+
+namespace toonstage::filter {
+
+class StreamingMotionFilter {
+ public:
+  StreamingMotionFilter(const motion::Skeleton& skeleton, double rate_hz,
+                        CartoonFilterParams params);
+
+  int lookahead_frames() const { return filter_.lookahead_frames(); }
+  const CartoonFilterParams& params() const { return filter_.params(); }
+
+  // `in` and `out` hold skeleton.channel_count() values (one BVH frame).
+  bool push(std::span<const double> in, std::span<double> out);
+  bool drain(std::span<double> out);
+  void set_params(const CartoonFilterParams& params) { filter_.set_params(params); }
+  void reset();
+  std::int64_t output_frame() const { return filter_.output_frame(); }
+  std::int64_t skipped_frames() const { return filter_.skipped_frames(); }
+
+ private:
+  struct JointMap {
+    int first_channel = 0;
+    std::vector<int> position;  // channel offsets (within the joint) of position channels
+    std::vector<int> rotation;  // channel offsets of rotation channels, in order
+    std::vector<int> axes;      // their axes
+    bool rotvec = false;        // three distinct rotation axes: rotation-vector path
+    int signal = 0;             // first index in the filtered signal
+  };
+  void encode(std::span<const double> in, std::vector<double>& sig);
+  void decode(std::span<const double> sig, std::span<const double> reference,
+              std::span<double> out) const;
+  bool emit(bool ok, std::span<double> out);
+
+  motion::Skeleton skeleton_;
+  std::vector<JointMap> joints_;
+  int signals_ = 0;
+  StreamingCartoonFilter filter_;
+  // Continuity state of the encoder (previous rotation vector / angle per signal).
+  std::vector<double> prev_;
+  std::vector<Eigen::Vector4d> prev_quat_;
+  bool have_prev_ = false;
+  std::vector<double> sig_in_;
+  std::vector<double> sig_out_;
+  std::deque<std::vector<double>> raw_;  // input frames not yet emitted
+  std::int64_t raw_first_ = 0;           // frame index of raw_.front()
+};
+
+// The whole clip through StreamingMotionFilter (same output as streaming it).
+motion::MotionClip filter_motion(const motion::MotionClip& clip, const CartoonFilterParams& params);
+
+// Euler angles (degrees) for rotation matrix R in the order `axes` (R = R_a0·R_a1·R_a2, three
+// distinct axes), nearest to `reference` among the equivalent solutions.
+Eigen::Vector3d euler_nearest(const Eigen::Matrix3d& R, const int axes[3],
+                              const Eigen::Vector3d& reference);
+
+}  // namespace toonstage::filter
