@@ -39,6 +39,11 @@ if(TOONSTAGE_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
+# The libFuzzer targets (clang build, see scripts/fuzz.sh). With the test suite on, tests/ picks
+# tests/fuzz up itself (it also holds the gcc regression test of the fuzzers' inputs).
+if(TOONSTAGE_FUZZ AND NOT TOONSTAGE_BUILD_TESTS)
+  add_subdirectory(tests/fuzz)
+endif()
 
 # Record every target's direct link libraries for tests/layering/check_links.sh.
 function(toonstage_collect_targets dir out)

@@ -15,6 +15,16 @@ if(TOONSTAGE_TSAN)
   add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
   add_link_options(-fsanitize=thread)
 endif()
+if(TOONSTAGE_FUZZ)
+  # Coverage instrumentation for every library the fuzz targets reach; the targets themselves
+  # add -fsanitize=fuzzer (libFuzzer's main) at link time (tests/fuzz/CMakeLists.txt).
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "TOONSTAGE_FUZZ needs clang (CC=clang CXX=clang++, see scripts/fuzz.sh)")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 # toonstage_library(NAME SOURCES ... [DEPS ...] [PRIVATE_DEPS ...])
 # Headers are included from the repository root ("core/motion/bvh.hpp"), so every include

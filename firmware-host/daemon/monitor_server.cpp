@@ -123,7 +123,7 @@ Status MonitorServer::start() {
     }
     try {
       *out = nlohmann::json::parse(req.body);
-    } catch (const nlohmann::json::parse_error& e) {
+    } catch (const nlohmann::json::exception& e) {  // parse_error, and out_of_range for 1e999
       impl->bad_requests.fetch_add(1, std::memory_order_relaxed);
       error_reply(res, 400, std::string("invalid JSON: ") + e.what());
       return false;

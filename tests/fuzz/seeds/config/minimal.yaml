@@ -1,0 +1,2 @@
+stage:
+  name: s
