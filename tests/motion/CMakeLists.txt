@@ -1,9 +1,9 @@
 toonstage_test(toonstage_motion_tests
-  SOURCES skeleton_test.cpp bvh_test.cpp c3d_test.cpp
+  SOURCES skeleton_test.cpp bvh_test.cpp c3d_test.cpp marker_set_test.cpp
   DEPS toonstage_core_motion
   LABELS unit)
 # The same readers on the real third-party files of ../shared/data (skipped when absent).
 toonstage_test(toonstage_motion_data_tests
-  SOURCES bvh_data_test.cpp c3d_data_test.cpp
+  SOURCES bvh_data_test.cpp c3d_data_test.cpp marker_set_data_test.cpp
   DEPS toonstage_core_motion
   LABELS data)

@@ -1,0 +1,94 @@
+# Marker set for the CMU cgspeed 31-joint skeleton (shared/data/bvh/cmu_*.bvh and the simulated
+# performer): a virtual set for the simulated stage, where the hub emulator generates markers from
+# a skeleton clip with it and the pipeline solves them back.
+#
+# Offsets are metres in each joint's local frame. The CMU skeleton's joint frames are world-aligned
+# in its T-pose (Y up, +Z front, +X the performer's left), so an offset reads as a direction on the
+# standing body. Each joint is solved from markers placed symmetrically around it (their centroid
+# is the joint centre); pelvis, chest and head carry 4-marker clusters for rigid fits, which the
+# joints at the same place (LHipJoint, LowerBack, Neck, shoulders) share. A real stage would list
+# its own labels and offsets here: the format is documented in core/motion/marker_set.hpp.
+name: cmu-31
+units: m
+max_gap_frames: 30
+markers:
+  - {label: LFWT, joint: Hips, offset: [0.12, 0.0, 0.1]}
+  - {label: RFWT, joint: Hips, offset: [-0.12, 0.0, 0.1]}
+  - {label: LBWT, joint: Hips, offset: [0.12, 0.0, -0.1]}
+  - {label: RBWT, joint: Hips, offset: [-0.12, 0.0, -0.1]}
+  - {label: LFCH, joint: Spine1, offset: [0.11, 0.0, 0.11]}
+  - {label: RFCH, joint: Spine1, offset: [-0.11, 0.0, 0.11]}
+  - {label: LBCH, joint: Spine1, offset: [0.11, 0.0, -0.11]}
+  - {label: RBCH, joint: Spine1, offset: [-0.11, 0.0, -0.11]}
+  - {label: LFHD, joint: Head, offset: [0.08, 0.05, 0.09]}
+  - {label: RFHD, joint: Head, offset: [-0.08, 0.05, 0.09]}
+  - {label: LBHD, joint: Head, offset: [0.08, 0.05, -0.09]}
+  - {label: RBHD, joint: Head, offset: [-0.08, 0.05, -0.09]}
+  - {label: STRN, joint: Spine, offset: [0.0, 0.0, 0.1]}
+  - {label: T10, joint: Spine, offset: [0.0, 0.0, -0.1]}
+  - {label: FNCK, joint: Neck1, offset: [0.0, 0.0, 0.06]}
+  - {label: C7, joint: Neck1, offset: [0.0, 0.0, -0.06]}
+  - {label: LHPL, joint: LeftUpLeg, offset: [0.08, 0.0, 0.0]}
+  - {label: LHPM, joint: LeftUpLeg, offset: [-0.08, 0.0, 0.0]}
+  - {label: LKNE, joint: LeftLeg, offset: [0.06, 0.0, 0.0]}
+  - {label: LKNM, joint: LeftLeg, offset: [-0.06, 0.0, 0.0]}
+  - {label: LANK, joint: LeftFoot, offset: [0.045, 0.0, 0.0]}
+  - {label: LANM, joint: LeftFoot, offset: [-0.045, 0.0, 0.0]}
+  - {label: LTOE, joint: LeftToeBase, offset: [0.04, 0.0, 0.0]}
+  - {label: LTOM, joint: LeftToeBase, offset: [-0.04, 0.0, 0.0]}
+  - {label: LSHF, joint: LeftArm, offset: [0.0, 0.0, 0.06]}
+  - {label: LSHB, joint: LeftArm, offset: [0.0, 0.0, -0.06]}
+  - {label: LELF, joint: LeftForeArm, offset: [0.0, 0.0, 0.045]}
+  - {label: LELB, joint: LeftForeArm, offset: [0.0, 0.0, -0.045]}
+  - {label: LWRF, joint: LeftHand, offset: [0.0, 0.0, 0.03]}
+  - {label: LWRB, joint: LeftHand, offset: [0.0, 0.0, -0.03]}
+  - {label: LFIF, joint: LeftHandIndex1, offset: [0.0, 0.0, 0.015]}
+  - {label: LFIB, joint: LeftHandIndex1, offset: [0.0, 0.0, -0.015]}
+  - {label: RHPL, joint: RightUpLeg, offset: [-0.08, 0.0, 0.0]}
+  - {label: RHPM, joint: RightUpLeg, offset: [0.08, 0.0, 0.0]}
+  - {label: RKNE, joint: RightLeg, offset: [-0.06, 0.0, 0.0]}
+  - {label: RKNM, joint: RightLeg, offset: [0.06, 0.0, 0.0]}
+  - {label: RANK, joint: RightFoot, offset: [-0.045, 0.0, 0.0]}
+  - {label: RANM, joint: RightFoot, offset: [0.045, 0.0, 0.0]}
+  - {label: RTOE, joint: RightToeBase, offset: [-0.04, 0.0, 0.0]}
+  - {label: RTOM, joint: RightToeBase, offset: [0.04, 0.0, 0.0]}
+  - {label: RSHF, joint: RightArm, offset: [0.0, 0.0, 0.06]}
+  - {label: RSHB, joint: RightArm, offset: [0.0, 0.0, -0.06]}
+  - {label: RELF, joint: RightForeArm, offset: [0.0, 0.0, 0.045]}
+  - {label: RELB, joint: RightForeArm, offset: [0.0, 0.0, -0.045]}
+  - {label: RWRF, joint: RightHand, offset: [0.0, 0.0, 0.03]}
+  - {label: RWRB, joint: RightHand, offset: [0.0, 0.0, -0.03]}
+  - {label: RFIF, joint: RightHandIndex1, offset: [0.0, 0.0, 0.015]}
+  - {label: RFIB, joint: RightHandIndex1, offset: [0.0, 0.0, -0.015]}
+joints:
+  - {joint: Hips, markers: [LFWT, RFWT, LBWT, RBWT], fit: rigid}
+  - {joint: LHipJoint, markers: [LFWT, RFWT, LBWT, RBWT], fit: rigid}
+  - {joint: RHipJoint, markers: [LFWT, RFWT, LBWT, RBWT], fit: rigid}
+  - {joint: LowerBack, markers: [LFWT, RFWT, LBWT, RBWT], fit: rigid}
+  - {joint: Spine1, markers: [LFCH, RFCH, LBCH, RBCH], fit: rigid}
+  - {joint: Neck, markers: [LFCH, RFCH, LBCH, RBCH], fit: rigid}
+  - {joint: LeftShoulder, markers: [LFCH, RFCH, LBCH, RBCH], fit: rigid}
+  - {joint: RightShoulder, markers: [LFCH, RFCH, LBCH, RBCH], fit: rigid}
+  - {joint: Head, markers: [LFHD, RFHD, LBHD, RBHD], fit: rigid}
+  - {joint: Spine, markers: [STRN, T10]}
+  - {joint: Neck1, markers: [FNCK, C7]}
+  - {joint: LeftUpLeg, markers: [LHPL, LHPM]}
+  - {joint: LeftLeg, markers: [LKNE, LKNM]}
+  - {joint: LeftFoot, markers: [LANK, LANM]}
+  - {joint: LeftToeBase, markers: [LTOE, LTOM]}
+  - {joint: LeftArm, markers: [LSHF, LSHB]}
+  - {joint: LeftForeArm, markers: [LELF, LELB]}
+  - {joint: LeftHand, markers: [LWRF, LWRB]}
+  - {joint: LeftFingerBase, markers: [LWRF, LWRB]}
+  - {joint: LThumb, markers: [LWRF, LWRB]}
+  - {joint: LeftHandIndex1, markers: [LFIF, LFIB]}
+  - {joint: RightUpLeg, markers: [RHPL, RHPM]}
+  - {joint: RightLeg, markers: [RKNE, RKNM]}
+  - {joint: RightFoot, markers: [RANK, RANM]}
+  - {joint: RightToeBase, markers: [RTOE, RTOM]}
+  - {joint: RightArm, markers: [RSHF, RSHB]}
+  - {joint: RightForeArm, markers: [RELF, RELB]}
+  - {joint: RightHand, markers: [RWRF, RWRB]}
+  - {joint: RightFingerBase, markers: [RWRF, RWRB]}
+  - {joint: RThumb, markers: [RWRF, RWRB]}
+  - {joint: RightHandIndex1, markers: [RFIF, RFIB]}
