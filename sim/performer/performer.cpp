@@ -381,7 +381,7 @@ motion::Skeleton performer_skeleton() {
     const std::string S = side == 0 ? "L" : "R";
     const double sx = side == 0 ? 1.0 : -1.0;
     const int hip = s.add_joint(S + "HipJoint", hips, {0, 0, 0}, kJointChannels);
-    const int up = s.add_joint(L + "UpLeg", hip, {sx * 0.09, -0.06, 0}, kJointChannels);
+    const int up = s.add_joint(L + "UpLeg", hip, {sx * 0.10, -0.06, 0}, kJointChannels);
     const int knee = s.add_joint(L + "Leg", up, {0, -0.405, 0.0}, kJointChannels);
     const int ankle = s.add_joint(L + "Foot", knee, {0, -0.405, 0}, kJointChannels);
     const int toe = s.add_joint(L + "ToeBase", ankle, {0, -0.05, 0.12}, kJointChannels);

@@ -6,3 +6,7 @@ toonstage_test(toonstage_skinning_tests
   SOURCES skinning_test.cpp
   DEPS toonstage_core_surface toonstage_sim_performer
   LABELS unit)
+toonstage_test(toonstage_cage_tests
+  SOURCES cage_test.cpp
+  DEPS toonstage_core_surface toonstage_sim_performer
+  LABELS unit)
