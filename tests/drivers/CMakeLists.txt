@@ -2,3 +2,13 @@ toonstage_test(toonstage_drivers_tests
   SOURCES hub_protocol_test.cpp sequence_test.cpp
   DEPS toonstage_drivers_markers
   LABELS unit)
+
+# Against real arv-fake-gv-camera-0.8 processes on loopback (they share GVCP's fixed port, so
+# these run one at a time).
+if(TOONSTAGE_WITH_ARAVIS)
+  add_executable(toonstage_aravis_tests aravis_camera_test.cpp)
+  target_link_libraries(toonstage_aravis_tests PRIVATE toonstage_warnings toonstage_testsupport
+                        toonstage_drivers_cameras GTest::gtest GTest::gtest_main)
+  gtest_discover_tests(toonstage_aravis_tests PROPERTIES LABELS network TIMEOUT 60
+                       RESOURCE_LOCK gvcp-loopback DISCOVERY_TIMEOUT 60)
+endif()
