@@ -80,7 +80,7 @@ MarkerSet parse_marker_set(std::string_view yaml, const std::string& name) {
   }
   const Reader r{name};
   if (!root.IsMap()) r.fail(root, "", "a marker set is a YAML mapping");
-  r.known_keys(root, {"name", "units", "max_gap_frames", "markers", "joints"}, "");
+  r.known_keys(root, {"name", "units", "max_gap_frames", "markers", "joints", "hierarchy"}, "");
   MarkerSet set;
   set.name = root["name"] ? r.str(root, "name", "name") : std::string("unnamed");
   if (root["units"]) {
@@ -176,7 +176,49 @@ MarkerSet parse_marker_set(std::string_view yaml, const std::string& name) {
       set.joints.push_back(std::move(d));
     }
   }
+  if (const YAML::Node h = root["hierarchy"]) {
+    if (!h.IsSequence()) r.fail(h, "hierarchy", "must be a list of {joint, parent}");
+    std::set<std::string> known;
+    for (std::size_t i = 0; i < h.size(); ++i) {
+      const YAML::Node e = h[i];
+      const std::string key = "hierarchy[" + std::to_string(i) + "]";
+      if (!e.IsMap()) r.fail(e, key, "must be a mapping {joint, parent}");
+      r.known_keys(e, {"joint", "parent"}, key + ".");
+      const std::string joint = r.str(e, "joint", key + ".joint");
+      std::string parent;
+      if (e["parent"] && !e["parent"].IsNull()) parent = r.str(e, "parent", key + ".parent");
+      if (i == 0 && !parent.empty()) r.fail(e, key + ".parent", "the first joint is the root");
+      if (i > 0 && !known.count(parent)) {
+        r.fail(e, key + ".parent", "parent '" + parent + "' must be listed before its children");
+      }
+      if (!known.insert(joint).second) r.fail(e, key + ".joint", "joint listed twice");
+      set.hierarchy.emplace_back(joint, parent);
+    }
+  }
   return set;
+}
+
+Skeleton skeleton_from_hierarchy(const MarkerSet& set) {
+  if (set.hierarchy.empty()) throw Error("marker set '" + set.name + "' has no hierarchy");
+  Skeleton s;
+  const std::vector<Channel> pos = {Channel::kXposition, Channel::kYposition, Channel::kZposition};
+  for (const auto& [joint, parent] : set.hierarchy) {
+    s.add_joint(joint, parent.empty() ? -1 : s.find(parent), Eigen::Vector3d::Zero(), pos);
+  }
+  return s;
+}
+
+std::vector<double> hierarchy_frame(const Skeleton& skeleton, const Eigen::MatrixX3d& positions) {
+  std::vector<double> frame(static_cast<std::size_t>(skeleton.channel_count()), 0.0);
+  for (int j = 0; j < skeleton.size(); ++j) {
+    const Joint& jt = skeleton.joint(j);
+    Eigen::RowVector3d v = positions.row(j);
+    if (jt.parent >= 0) v -= positions.row(jt.parent);
+    for (std::size_t c = 0; c < jt.channels.size(); ++c) {
+      frame[static_cast<std::size_t>(jt.first_channel) + c] = v[channel_axis(jt.channels[c])];
+    }
+  }
+  return frame;
 }
 
 MarkerSet load_marker_set(const std::filesystem::path& path) {

@@ -12,7 +12,12 @@
 //   joints:                       # joint <- the markers it is solved from
 //     - {joint: Hips, markers: [LFWT, RFWT, LBWT, RBWT], fit: rigid}
 //     - {joint: LeftLeg, markers: [LKNE, LKNM], weights: [1, 1]}      # fit: centroid (default)
+//   hierarchy:                    # optional: joint -> parent, parents first (root: parent ~)
+//     - {joint: Hips, parent: ~}
+//     - {joint: LHipJoint, parent: Hips}
 //
+// The hierarchy lets marker-only input (a C3D file) be solved and written as a skeleton without
+// a reference BVH (skeleton_from_hierarchy()).
 // Fits. `centroid`: the joint is the weighted centroid of its markers (place them around the
 // joint). `rigid`: a weighted least-squares rigid fit (Kabsch) of the markers' offsets to their
 // positions gives the joint's position and orientation; needs 3 non-collinear markers.
@@ -57,6 +62,7 @@ struct MarkerSet {
   int max_gap_frames = 30;
   std::vector<MarkerDef> markers;
   std::vector<JointSolveDef> joints;
+  std::vector<std::pair<std::string, std::string>> hierarchy;  // (joint, parent or "")
 
   int marker_index(const std::string& label) const;  // -1 when absent
   std::vector<std::string> labels() const;
@@ -66,6 +72,13 @@ MarkerSet load_marker_set(const std::filesystem::path& path);
 MarkerSet parse_marker_set(std::string_view yaml, const std::string& name);
 // The default set for the CMU 31-joint skeleton (config/marker-sets/cmu-31.yaml, compiled in).
 MarkerSet cmu31_marker_set();
+
+// A skeleton with the set's hierarchy: every joint has position channels only and OFFSET 0, so
+// a frame is the joints' positions relative to their parents (see skeleton.hpp). Throws Error when
+// the set has no hierarchy.
+Skeleton skeleton_from_hierarchy(const MarkerSet& set);
+// The frame of such a skeleton that puts its joints at `positions` (#joints by 3, global).
+std::vector<double> hierarchy_frame(const Skeleton& skeleton, const Eigen::MatrixX3d& positions);
 
 // Metres per unit of the CMU cgspeed BVH conversion ((1/0.45)·2.54/100).
 inline constexpr double kCmuMetresPerUnit = 0.056444;

@@ -142,3 +142,19 @@ TEST(MarkerSet, BuiltInCmuSetBindsByName) {
   Skeleton s = arm();
   EXPECT_THROW(bind_marker_set(set, s), Error);
 }
+
+TEST(MarkerSet, HierarchyGivesAPositionSkeleton) {
+  const MarkerSet set = cmu31_marker_set();
+  const Skeleton s = skeleton_from_hierarchy(set);
+  ASSERT_EQ(s.size(), 31);
+  EXPECT_EQ(s.joint(0).name, "Hips");
+  EXPECT_EQ(s.joint(s.find("LeftFoot")).parent, s.find("LeftLeg"));
+  Eigen::MatrixX3d p = Eigen::MatrixX3d::Random(31, 3);
+  const std::vector<double> frame = hierarchy_frame(s, p);
+  EXPECT_LT((joint_positions(s, frame) - p).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_THROW(skeleton_from_hierarchy(parse_marker_set(kSet, "arm.yaml")), Error);
+  std::string key;
+  EXPECT_EQ(config_error_line(std::string(kSet) + "hierarchy:\n  - {joint: a, parent: b}\n", &key),
+            15u);
+  EXPECT_EQ(key, "hierarchy[0].parent");
+}
