@@ -12,3 +12,13 @@ if(TOONSTAGE_WITH_ARAVIS)
   gtest_discover_tests(toonstage_aravis_tests PROPERTIES LABELS network TIMEOUT 60
                        RESOURCE_LOCK gvcp-loopback DISCOVERY_TIMEOUT 60)
 endif()
+
+# The camera contract against the sim camera and the V4L2 backend over the V4L2 emulation.
+set(_camera_test_deps toonstage_drivers_cameras toonstage_sim_cameras)
+if(TARGET toonstage_sim_v4l2)
+  list(APPEND _camera_test_deps toonstage_sim_v4l2)
+endif()
+toonstage_test(toonstage_camera_contract_tests
+  SOURCES camera_contract_test.cpp
+  DEPS ${_camera_test_deps}
+  LABELS sim)
