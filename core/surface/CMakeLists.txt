@@ -1,5 +1,7 @@
 # Surfaces: meshes and their I/O, the procedural performer, skinning, cages, coordinates and the
 # cage filter.
 toonstage_library(toonstage_core_surface
-  SOURCES mesh.cpp skinning.cpp cage.cpp
-  DEPS toonstage_core_motion Eigen3::Eigen)
+  SOURCES mesh.cpp skinning.cpp cage.cpp mean_value_coordinates.cpp cage_weights.cpp
+          harmonic_coordinates.cpp
+  DEPS toonstage_core_motion toonstage_core_common Eigen3::Eigen
+  PRIVATE_DEPS toonstage_cholmod)

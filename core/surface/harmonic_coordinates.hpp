@@ -1,0 +1,61 @@
+#pragma once
+// Harmonic coordinates (Joshi, Meyer, DeRose, Green and Sanocki 2007, "Harmonic coordinates for
+// character articulation"): for every cage vertex j, the solution h_j of Laplace's equation
+// inside the cage with boundary values that are the piecewise-linear hat function of j on the
+// cage faces. Discretised on a regular voxel grid over the cage's bounds:
+//  - grid points inside the cage (ray winding along x) are the unknowns;
+//  - grid points outside but next to an inside point (26-neighbourhood), or at a corner of a cell
+//    holding an evaluated point, are Dirichlet points whose value is the hat functions at their
+//    closest point on the cage (barycentric coordinates on the closest face);
+//  - the 7-point Laplacian over the unknowns is factorised once (CHOLMOD supernodal Cholesky,
+//    fill-reducing ordering) and all #cage right-hand sides are solved against that factor;
+//  - weights at the points are the trilinear interpolation of the grid values.
+// Properties: partition of unity to solver precision, non-negativity (discrete maximum principle),
+// linear precision and boundary interpolation up to the grid error, which is first order in the
+// spacing (the Dirichlet points sit up to one cell outside the cage): docs/performance.md gives
+// measured figures.
+#include "core/surface/mesh.hpp"
+
+#include <Eigen/Core>
+
+#include <filesystem>
+#include <optional>
+
+namespace toonstage::surface {
+
+struct HarmonicOptions {
+  int resolution = 64;  // grid cells along the cage's longest axis; range [8, 256]
+  int padding = 2;      // extra cells around the cage's bounds; range [1, 8]
+  int block = 32;       // right-hand sides solved together (memory vs BLAS-3 speed)
+};
+
+struct HarmonicReport {
+  Eigen::Vector3i grid = Eigen::Vector3i::Zero();  // grid points per axis
+  double spacing = 0;                              // grid spacing, model units
+  int unknowns = 0;                                // interior grid points
+  int dirichlet = 0;                               // boundary grid points
+  double classify_seconds = 0, assemble_seconds = 0, factor_seconds = 0, solve_seconds = 0;
+  double total_seconds = 0;
+  bool from_cache = false;
+};
+
+// #points by #cage vertices. The cage must be closed and enclose the points. Throws
+// std::invalid_argument for bad options or an empty interior.
+Eigen::MatrixXd harmonic_coordinates(const TriMesh& cage, const Eigen::MatrixXd& points,
+                                     const HarmonicOptions& options = {},
+                                     HarmonicReport* report = nullptr);
+
+// The key of a harmonic-coordinates computation: a 64-bit FNV-1a hash of the cage (V, F), the
+// points and the options, as 16 hex digits.
+std::string harmonic_cache_key(const TriMesh& cage, const Eigen::MatrixXd& points,
+                               const HarmonicOptions& options);
+
+// As harmonic_coordinates(), but first looks in `cache_dir` for "hc-<key>.bin" and stores the
+// result there after computing it (the directory is created; a corrupt or mismatched file is
+// ignored and rewritten), so a daemon restart does not recompute the weights.
+Eigen::MatrixXd harmonic_coordinates_cached(const TriMesh& cage, const Eigen::MatrixXd& points,
+                                            const std::filesystem::path& cache_dir,
+                                            const HarmonicOptions& options = {},
+                                            HarmonicReport* report = nullptr);
+
+}  // namespace toonstage::surface
