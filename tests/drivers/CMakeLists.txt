@@ -22,3 +22,8 @@ toonstage_test(toonstage_camera_contract_tests
   SOURCES camera_contract_test.cpp
   DEPS ${_camera_test_deps}
   LABELS sim)
+
+toonstage_test(toonstage_sync_tests
+  SOURCES sync_line_test.cpp
+  DEPS toonstage_sim_sync toonstage_drivers_sync
+  LABELS sim)
