@@ -369,7 +369,9 @@ C3dFile parse_c3d(std::span<const std::uint8_t> bytes, const std::string& name,
       for (int a = 0; a < 3; ++a) out.points(t, 3 * m + a) = xyz[a];
       const bool ok = w >= 0.0 && std::isfinite(xyz[0] + xyz[1] + xyz[2]);
       out.valid(t, m) = ok ? 1 : 0;
-      const int word = std::isfinite(w) ? static_cast<int>(w) : -1;
+      // Float files store the 16-bit word as a float; a corrupt one can be any float, and
+      // converting one outside int's range is undefined (found by tests/fuzz).
+      const int word = std::isfinite(w) ? static_cast<int>(std::clamp(w, -32768.0, 65535.0)) : -1;
       out.residuals(t, m) = ok ? static_cast<float>((word & 0xff) * scale) : -1.0f;
     }
   }
