@@ -26,6 +26,15 @@ option(TOONSTAGE_WITH_V4L2 "V4L2 camera backend" ON)
 option(TOONSTAGE_WITH_ARAVIS "GigE/USB3 Vision camera backend (Aravis)" ON)
 option(TOONSTAGE_WITH_GPIOD "GPIO sync backend (libgpiod 1.6)" ON)
 
+# ccache, when installed, spares the many build trees (release, sanitizers, fuzz) recompiling
+# identical translation units.
+option(TOONSTAGE_CCACHE "Compile through ccache when it is installed" ON)
+find_program(TOONSTAGE_CCACHE_PROGRAM ccache)
+if(TOONSTAGE_CCACHE AND TOONSTAGE_CCACHE_PROGRAM)
+  set(CMAKE_C_COMPILER_LAUNCHER "${TOONSTAGE_CCACHE_PROGRAM}")
+  set(CMAKE_CXX_COMPILER_LAUNCHER "${TOONSTAGE_CCACHE_PROGRAM}")
+endif()
+
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 include(ToonstageDependencies)
 include(ToonstageTargets)

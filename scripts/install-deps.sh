@@ -5,7 +5,7 @@ set -euo pipefail
 
 packages=(
   # toolchain
-  build-essential cmake ninja-build pkg-config git clang clang-format clang-tidy libclang-rt-14-dev
+  build-essential cmake ninja-build ccache pkg-config git clang clang-format clang-tidy libclang-rt-14-dev
   # libraries (find_package / pkg-config)
   libeigen3-dev libsuitesparse-dev libopencv-dev libspdlog-dev libfmt-dev
   libusb-1.0-0-dev libv4l-dev linux-libc-dev libaravis-dev libgpiod-dev
