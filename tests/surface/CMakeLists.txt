@@ -14,3 +14,7 @@ toonstage_test(toonstage_coordinates_tests
   SOURCES coordinates_test.cpp
   DEPS toonstage_core_surface toonstage_sim_performer
   LABELS unit)
+toonstage_test(toonstage_cage_filter_tests
+  SOURCES cage_filter_test.cpp
+  DEPS toonstage_core_surface toonstage_sim_performer
+  LABELS unit)
