@@ -1,4 +1,10 @@
 toonstage_test(toonstage_render_tests
-  SOURCES toon_renderer_test.cpp toon_map_test.cpp
+  SOURCES toon_renderer_test.cpp toon_map_test.cpp frame_encode_test.cpp
   DEPS toonstage_core_render
   LABELS unit)
+
+# The demo figure against a stored golden image (needs the simulated performer).
+toonstage_test(toonstage_render_golden_tests
+  SOURCES golden_test.cpp
+  DEPS toonstage_core_render toonstage_sim_performer
+  LABELS sim)
