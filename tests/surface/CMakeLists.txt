@@ -18,3 +18,7 @@ toonstage_test(toonstage_cage_filter_tests
   SOURCES cage_filter_test.cpp
   DEPS toonstage_core_surface toonstage_sim_performer
   LABELS unit)
+toonstage_test(toonstage_mesh_io_tests
+  SOURCES mesh_io_test.cpp
+  DEPS toonstage_core_surface toonstage_sim_performer
+  LABELS unit data)
