@@ -83,6 +83,11 @@ HubEmulator::Counts HubEmulator::counts() const {
   return counts_;
 }
 
+bool HubEmulator::present() const {
+  std::lock_guard lock(mutex_);
+  return stage::monotonic_now_ns() >= unplugged_until_;
+}
+
 std::int64_t HubEmulator::hub_time_us() const {
   const double host_us = static_cast<double>(stage::monotonic_now_ns()) / 1000.0;
   return options_.faults.clock_offset_us +

@@ -90,6 +90,9 @@ class HubEmulator {
   };
   Counts counts() const;
   bool connected() const { return connected_.load(); }
+  // False while unplugged by a fault.
+  bool present() const;
+  const std::string& serial() const { return options_.serial; }
   // The hub clock now, in microseconds.
   std::int64_t hub_time_us() const;
   void shutdown();

@@ -27,3 +27,14 @@ toonstage_test(toonstage_sync_tests
   SOURCES sync_line_test.cpp
   DEPS toonstage_sim_sync toonstage_drivers_sync
   LABELS sim)
+
+# The marker source contract (hub emulator, libusb over the emulated bus, C3D, BVH playback).
+set(_marker_test_deps toonstage_drivers_markers toonstage_sim_hub toonstage_sim_performer
+                      toonstage_core_motion)
+if(TARGET toonstage_sim_usb)
+  list(APPEND _marker_test_deps toonstage_sim_usb)
+endif()
+toonstage_test(toonstage_marker_contract_tests
+  SOURCES marker_source_contract_test.cpp
+  DEPS ${_marker_test_deps}
+  LABELS sim)

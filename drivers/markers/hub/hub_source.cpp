@@ -159,8 +159,16 @@ Status HubMarkerSource::start(MarkerCallback on_frame) {
 }
 
 bool HubMarkerSource::sleep_unless_stopped(std::chrono::milliseconds d) {
+  // In slices, so a hotplug arrival ends the backoff early.
+  const auto end = std::chrono::steady_clock::now() + d;
   std::unique_lock lock(stop_mutex_);
-  return !stop_cv_.wait_for(lock, d, [this] { return stop_.load(); });
+  while (std::chrono::steady_clock::now() < end) {
+    const auto slice = std::min<std::chrono::steady_clock::duration>(
+        end - std::chrono::steady_clock::now(), std::chrono::milliseconds(20));
+    if (stop_cv_.wait_for(lock, slice, [this] { return stop_.load(); })) return false;
+    if (transport_->arrival_pending()) return true;
+  }
+  return true;
 }
 
 void HubMarkerSource::run() {

@@ -24,8 +24,11 @@ class HubTransport {
   // Writes all of `bytes` or fails.
   virtual Status write(std::span<const std::uint8_t> bytes) = 0;
   virtual void disconnect() = 0;
-  // For logs: "usb 1d50:6150 serial X", "fd socketpair"...
+  // For logs: "usb 1209:7357 serial X", "fd socketpair"...
   virtual std::string describe() const = 0;
+  // True when the transport learnt (hotplug) that its device may be back: ends a reconnect
+  // backoff early. Transports without hotplug keep the default.
+  virtual bool arrival_pending() { return false; }
 };
 
 // A transport over a file descriptor obtained from `opener` at each connect(); the transport
