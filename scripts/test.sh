@@ -3,7 +3,10 @@
 #   1. installs the Debian packages it needs (scripts/install-deps.sh, idempotent);
 #   2. Release build, the whole CTest suite (unit, sim, network, browser, data, e2e);
 #   3. ASan+UBSan build, the unit and sim tests again under the sanitizers.
-# Environment: TOONSTAGE_JOBS (default: nproc), TOONSTAGE_SKIP_SANITIZERS=1 to skip step 3.
+#   4. (hardening) ThreadSanitizer build of the threaded pipeline/driver tests only, and a 20 s
+#      libFuzzer smoke of every fuzz target (scripts/fuzz.sh, clang build in build/fuzz).
+# Environment: TOONSTAGE_JOBS (default: nproc), TOONSTAGE_SKIP_SANITIZERS=1 to skip step 3,
+# TOONSTAGE_SKIP_TSAN=1 / TOONSTAGE_SKIP_FUZZ=1 to skip the parts of step 4.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 jobs=${TOONSTAGE_JOBS:-$(nproc)}
@@ -24,4 +27,30 @@ if [ "${TOONSTAGE_SKIP_SANITIZERS:-0}" != 1 ]; then
   echo "== tests (ASan+UBSan: unit)"
   ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
     ctest --test-dir build/asan -L unit --output-on-failure -j "$jobs" --timeout 900
+fi
+
+# --- hardening (issue 8): TSan and the fuzz smoke. Owner: hardening.
+if [ "${TOONSTAGE_SKIP_TSAN:-0}" != 1 ]; then
+  # Only the test binaries that run threads (hub session + emulator, daemon queues, monitor,
+  # recorder, pipeline end to end): a whole-tree TSan build and run would not fit the CI budget.
+  # Targets not in the tree yet are skipped; their tests' _NOT_BUILT placeholders are excluded.
+  echo "== ThreadSanitizer build (threaded pipeline and driver tests)"
+  cmake -S . -B build/tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DTOONSTAGE_TSAN=ON \
+        -DTOONSTAGE_BUILD_BENCHMARKS=OFF >/dev/null
+  have=$(cmake --build build/tsan --target help | sed -n 's/^\([A-Za-z0-9_]*\): .*/\1/p')
+  tsan_targets=()
+  for t in toonstage_sim_tests toonstage_drivers_tests toonstage_daemon_tests \
+           toonstage_stage_tests toonstage_e2e_tests; do
+    if grep -qx "$t" <<<"$have"; then tsan_targets+=("$t"); fi
+  done
+  cmake --build build/tsan -j "$jobs" --target "${tsan_targets[@]}"
+  echo "== tests (TSan: ${tsan_targets[*]})"
+  # No suppressions file: a report is a bug until a comment in one says why it is not.
+  TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 \
+    ctest --test-dir build/tsan -L 'unit|sim|network' -E '_NOT_BUILT' --output-on-failure \
+          -j "$jobs" --timeout 900
+fi
+if [ "${TOONSTAGE_SKIP_FUZZ:-0}" != 1 ]; then
+  echo "== fuzz smoke (20 s per target)"
+  TOONSTAGE_JOBS=$jobs bash scripts/fuzz.sh -t 20 -b build/fuzz
 fi
