@@ -1,0 +1,3 @@
+toonstage_benchmark(toonstage_appearance_bench
+  SOURCES appearance_bench.cpp
+  DEPS toonstage_core_appearance toonstage_core_render toonstage_sim_performer)
