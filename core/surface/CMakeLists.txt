@@ -2,6 +2,6 @@
 # cage filter.
 toonstage_library(toonstage_core_surface
   SOURCES mesh.cpp skinning.cpp cage.cpp mean_value_coordinates.cpp cage_weights.cpp
-          harmonic_coordinates.cpp cage_filter.cpp mesh_io.cpp
+          harmonic_coordinates.cpp cage_filter.cpp mesh_io.cpp retarget.cpp
   DEPS toonstage_core_motion toonstage_core_filter toonstage_core_common Eigen3::Eigen
   PRIVATE_DEPS toonstage_cholmod assimp::assimp)

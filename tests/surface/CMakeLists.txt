@@ -22,3 +22,7 @@ toonstage_test(toonstage_mesh_io_tests
   SOURCES mesh_io_test.cpp
   DEPS toonstage_core_surface toonstage_sim_performer
   LABELS unit data)
+toonstage_test(toonstage_retarget_tests
+  SOURCES retarget_test.cpp
+  DEPS toonstage_core_surface toonstage_sim_performer
+  LABELS unit data)
