@@ -31,7 +31,7 @@ bool parse_level(std::string_view text, spdlog::level::level_enum* out) {
       return true;
     }
   }
-  if (s == "warning") {
+  if (s == "warning" || s == "warn") {  // spdlog 1.10 names it "warning"
     *out = spdlog::level::warn;
     return true;
   }
