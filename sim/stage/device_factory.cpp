@@ -1,0 +1,190 @@
+#include "sim/stage/device_factory.hpp"
+
+#include "sim/stage/performer_sources.hpp"
+#ifdef TOONSTAGE_HAVE_LIBUSB
+#include "drivers/markers/hub/usb_transport.hpp"
+#endif
+#ifdef TOONSTAGE_HAVE_V4L2
+#include "drivers/cameras/v4l2/v4l2_camera.hpp"
+#endif
+#ifdef TOONSTAGE_HAVE_ARAVIS
+#include "drivers/cameras/aravis/aravis_camera.hpp"
+#endif
+
+namespace toonstage::sim {
+namespace {
+
+Status not_built(const std::string& backend, const char* option) {
+  return {Status::Code::kUnsupported,
+          "backend '" + backend + "' is not compiled in (configure with -D" + option + "=ON)"};
+}
+
+// The performer and its motion are built once per process and shared by every sim device.
+std::shared_ptr<const Performer> shared_performer() {
+  static std::shared_ptr<const Performer> p = std::make_shared<const Performer>(make_performer());
+  return p;
+}
+std::shared_ptr<const motion::MotionClip> shared_motion(double seconds) {
+  static std::mutex m;
+  static std::map<double, std::shared_ptr<const motion::MotionClip>> cache;
+  std::lock_guard lock(m);
+  auto& c = cache[seconds];
+  if (!c) c = std::make_shared<const motion::MotionClip>(performer_motion(seconds, 120.0));
+  return c;
+}
+
+}  // namespace
+
+Status make_marker_source(const MarkerSourceSpec& spec,
+                          std::unique_ptr<drivers::MarkerSource>* out) {
+  drivers::HubSourceOptions ho;
+  ho.id = spec.id;
+  ho.backend = spec.backend;
+  ho.settings = spec.settings;
+  if (spec.backend == "hub-emulator") {
+    HubEmulatorOptions eo = spec.emulator;
+    if (!eo.markers) {
+      try {
+        const motion::MarkerSet set = spec.marker_set.empty()
+                                          ? motion::cmu31_marker_set()
+                                          : motion::load_marker_set(spec.marker_set);
+        eo.markers = virtual_marker_model(*shared_motion(spec.performer_seconds), set);
+      } catch (const std::exception& e) {
+        return {Status::Code::kInvalidArgument, spec.id + ": marker set: " + e.what()};
+      }
+    }
+    auto emulator = std::make_shared<HubEmulator>(std::move(eo));
+    *out = std::make_unique<drivers::HubMarkerSource>(make_emulator_transport(emulator), ho);
+    return Status::ok();
+  }
+  if (spec.backend == "usb-hub") {
+    if (!spec.device.empty() && spec.device.front() == '/') {
+      *out = std::make_unique<drivers::HubMarkerSource>(
+          std::make_unique<drivers::hub::FdTransport>(drivers::hub::serial_opener(spec.device),
+                                                      "serial " + spec.device),
+          ho);
+      return Status::ok();
+    }
+#ifdef TOONSTAGE_HAVE_LIBUSB
+    drivers::hub::UsbHubOptions uo;
+    if (!drivers::hub::parse_usb_device_spec(spec.device, &uo))
+      return {Status::Code::kInvalidArgument,
+              spec.id + ": device '" + spec.device +
+                  "' is neither VID:PID (hex), a serial number nor a tty path"};
+    *out = std::make_unique<drivers::HubMarkerSource>(
+        std::make_unique<drivers::hub::UsbTransport>(uo,
+                                                     drivers::hub::make_libusb_api(uo.vid, uo.pid)),
+        ho);
+    return Status::ok();
+#else
+    return not_built(spec.backend, "TOONSTAGE_WITH_LIBUSB");
+#endif
+  }
+  if (spec.backend == "c3d-playback" || spec.backend == "bvh-playback") {
+    drivers::PlaybackOptions po;
+    po.id = spec.id;
+    po.backend = spec.backend;
+    po.file = spec.file;
+    po.marker_set = spec.marker_set;
+    po.loop = spec.loop;
+    po.realtime = spec.realtime;
+    auto src = std::make_unique<drivers::PlaybackMarkerSource>(po);
+    drivers::MarkerSettings st = spec.settings;
+    st.trigger = drivers::MarkerTrigger::kFreeRun;
+    if (Status s = src->configure(st); !s) return s;
+    *out = std::move(src);
+    return Status::ok();
+  }
+  return {Status::Code::kInvalidArgument,
+          spec.id + ": unknown marker backend '" + spec.backend +
+              "' (usb-hub, hub-emulator, c3d-playback, bvh-playback)"};
+}
+
+Status make_camera(const CameraSpec& spec, std::unique_ptr<drivers::CameraDevice>* out) {
+  if (spec.backend == "sim") {
+    SimCameraOptions o = spec.sim;
+    o.id = spec.id;
+    o.settings = spec.settings;
+    if (spec.test_pattern) {
+      o.source = test_pattern_source();
+    } else if (!spec.sim.source || spec.ring_count > 0) {
+      const auto ring = ring_cameras(std::max(spec.ring_count, spec.ring_index + 1),
+                                     spec.settings.width, spec.settings.height);
+      o.source = performer_frame_source(ring[static_cast<std::size_t>(spec.ring_index)],
+                                        shared_performer(), shared_motion(30.0));
+    }
+    *out = std::make_unique<SimCamera>(std::move(o));
+    return Status::ok();
+  }
+  if (spec.backend == "v4l2") {
+#ifdef TOONSTAGE_HAVE_V4L2
+    drivers::V4l2Options o;
+    o.id = spec.id;
+    o.device = spec.device.empty() ? "/dev/video0" : spec.device;
+    o.settings = spec.settings;
+    *out = std::make_unique<drivers::V4l2Camera>(o);
+    return Status::ok();
+#else
+    return not_built(spec.backend, "TOONSTAGE_WITH_V4L2");
+#endif
+  }
+  if (spec.backend == "aravis") {
+#ifdef TOONSTAGE_HAVE_ARAVIS
+    drivers::AravisOptions o;
+    o.id = spec.id;
+    o.device = spec.device;
+    o.settings = spec.settings;
+    *out = std::make_unique<drivers::AravisCamera>(o);
+    return Status::ok();
+#else
+    return not_built(spec.backend, "TOONSTAGE_WITH_ARAVIS");
+#endif
+  }
+  return {Status::Code::kInvalidArgument,
+          spec.id + ": unknown camera backend '" + spec.backend + "' (v4l2, aravis, sim)"};
+}
+
+Status make_sync_line(const SyncSpec& spec, std::unique_ptr<drivers::SyncLine>* out) {
+  drivers::GpioSyncOptions o;
+  o.id = spec.id;
+  o.chip = spec.chip;
+  o.line = spec.line;
+  o.settings = spec.settings;
+  if (spec.backend == "sim") {
+    *out = make_sim_sync_line(o, spec.sim);
+    return Status::ok();
+  }
+  if (spec.backend == "gpiod") {
+    auto api = drivers::make_libgpiod_line();
+    if (!api) return not_built(spec.backend, "TOONSTAGE_WITH_GPIOD");
+    *out = std::make_unique<drivers::GpioSyncLine>(o, std::move(api));
+    return Status::ok();
+  }
+  return {Status::Code::kInvalidArgument,
+          spec.id + ": unknown sync backend '" + spec.backend + "' (gpiod, sim)"};
+}
+
+std::vector<BackendInfo> backends() {
+  bool usb = false, v4l2 = false, aravis = false;
+#ifdef TOONSTAGE_HAVE_LIBUSB
+  usb = true;
+#endif
+#ifdef TOONSTAGE_HAVE_V4L2
+  v4l2 = true;
+#endif
+#ifdef TOONSTAGE_HAVE_ARAVIS
+  aravis = true;
+#endif
+  const bool gpiod = drivers::make_libgpiod_line() != nullptr;
+  return {{"markers", "usb-hub", usb, false},
+          {"markers", "hub-emulator", true, true},
+          {"markers", "c3d-playback", true, false},
+          {"markers", "bvh-playback", true, false},
+          {"cameras", "v4l2", v4l2, false},
+          {"cameras", "aravis", aravis, false},
+          {"cameras", "sim", true, true},
+          {"sync", "gpiod", gpiod, false},
+          {"sync", "sim", true, true}};
+}
+
+}  // namespace toonstage::sim

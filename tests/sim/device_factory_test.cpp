@@ -1,0 +1,118 @@
+// The device factory: every backend name builds, the sim stage's default devices run on the
+// performer model, unknown names and absent hardware are clear errors.
+#include "sim/stage/device_factory.hpp"
+
+#include "core/motion/marker_set.hpp"
+
+#include <gtest/gtest.h>
+
+#include <opencv2/imgproc.hpp>
+
+#include <mutex>
+#include <thread>
+
+namespace toonstage::sim {
+namespace {
+
+using namespace std::chrono_literals;
+
+template <typename Pred>
+bool wait_for(Pred pred, std::chrono::milliseconds limit = 10s) {
+  const auto end = std::chrono::steady_clock::now() + limit;
+  while (std::chrono::steady_clock::now() < end) {
+    if (pred()) return true;
+    std::this_thread::sleep_for(5ms);
+  }
+  return pred();
+}
+
+TEST(DeviceFactory, TheEmulatedHubStreamsThePerformersVirtualMarkers) {
+  MarkerSourceSpec spec;
+  spec.performer_seconds = 4;
+  std::unique_ptr<drivers::MarkerSource> src;
+  ASSERT_TRUE(make_marker_source(spec, &src));
+  std::mutex m;
+  std::vector<std::shared_ptr<const stage::MarkerFrame>> got;
+  ASSERT_TRUE(src->start([&](auto f) {
+    std::lock_guard lock(m);
+    got.push_back(std::move(f));
+  })) << src->health().last_error;
+  ASSERT_TRUE(wait_for([&] {
+    std::lock_guard lock(m);
+    return got.size() >= 5;
+  }));
+  src->stop();
+  const auto labels = motion::cmu31_marker_set().labels();
+  std::lock_guard lock(m);
+  EXPECT_EQ(got.back()->markers.size(), labels.size());
+  // A standing/walking performer: markers between the floor and 2.5 m.
+  for (const auto& mk : got.back()->markers) {
+    EXPECT_GT(mk.position.y(), -0.1f);
+    EXPECT_LT(mk.position.y(), 2.5f);
+  }
+  EXPECT_EQ(src->info().backend, "hub-emulator");
+}
+
+TEST(DeviceFactory, TheSimCameraRendersThePerformer) {
+  CameraSpec spec;
+  spec.settings.width = 160;
+  spec.settings.height = 120;
+  spec.settings.fps = 20;
+  std::unique_ptr<drivers::CameraDevice> cam;
+  ASSERT_TRUE(make_camera(spec, &cam));
+  std::mutex m;
+  std::shared_ptr<const stage::CameraFrame> last;
+  ASSERT_TRUE(cam->start([&](auto f) {
+    std::lock_guard lock(m);
+    last = std::move(f);
+  }));
+  const bool got = wait_for([&] {
+    std::lock_guard lock(m);
+    return last != nullptr || cam->health().state == drivers::DeviceState::kFailed;
+  });
+  cam->stop();
+  if (cam->health().state == drivers::DeviceState::kFailed)
+    GTEST_SKIP() << "no headless GL here: " << cam->health().last_error;
+  ASSERT_TRUE(got);
+  std::lock_guard lock(m);
+  ASSERT_EQ(last->image.cols, 160);
+  ASSERT_EQ(last->image.type(), CV_8UC3);
+  // The figure covers some pixels and not all: it is in view, not the whole frame.
+  cv::Mat grey, fg;
+  cv::cvtColor(last->image, grey, cv::COLOR_BGR2GRAY);
+  const cv::Scalar bg = last->image.at<cv::Vec3b>(0, 0);
+  cv::Mat diff;
+  cv::absdiff(last->image, bg, diff);
+  cv::cvtColor(diff, diff, cv::COLOR_BGR2GRAY);
+  const int figure = cv::countNonZero(diff > 20);
+  EXPECT_GT(figure, 100);
+  EXPECT_LT(figure, 160 * 120 / 2);
+}
+
+TEST(DeviceFactory, UnknownBackendsAndAbsentHardwareAreClearErrors) {
+  MarkerSourceSpec ms;
+  ms.backend = "telepathy";
+  std::unique_ptr<drivers::MarkerSource> src;
+  EXPECT_EQ(make_marker_source(ms, &src).code(), Status::Code::kInvalidArgument);
+  ms.backend = "usb-hub";
+  ms.device = "12:34:56";
+  EXPECT_EQ(make_marker_source(ms, &src).code(), Status::Code::kInvalidArgument);
+  CameraSpec cs;
+  cs.backend = "webcam";
+  std::unique_ptr<drivers::CameraDevice> cam;
+  EXPECT_NE(make_camera(cs, &cam).message().find("v4l2, aravis, sim"), std::string::npos);
+  cs.backend = "v4l2";
+  cs.device = "/dev/video-none";
+  ASSERT_TRUE(make_camera(cs, &cam));
+  EXPECT_EQ(cam->open().code(), Status::Code::kNotFound);
+  SyncSpec ss;
+  ss.backend = "gpiod";
+  std::unique_ptr<drivers::SyncLine> line;
+  if (make_sync_line(ss, &line)) {
+    EXPECT_FALSE(line->open());  // no GPIO chip on this machine
+  }
+  for (const auto& b : backends()) EXPECT_FALSE(b.name.empty());
+}
+
+}  // namespace
+}  // namespace toonstage::sim
