@@ -328,4 +328,85 @@ motion::MotionClip stretched_bvh(const motion::MotionClip& filtered_clip, const 
   return out;
 }
 
+namespace {
+
+double metres_per_unit(const std::string& units) {
+  if (units == "mm") return 0.001;
+  if (units == "cm") return 0.01;
+  if (units == "m") return 1.0;
+  throw Error("unsupported C3D POINT:UNITS '" + units + "' (mm, cm or m)");
+}
+
+}  // namespace
+
+MarkerStretch stretch_markers(const motion::C3dFile& c, const motion::MarkerSet& set,
+                              const StretchParams& params) {
+  if (c.frame_count() == 0) throw Error("stretch: the C3D file has no frames");
+  if (!(c.rate > 0.0)) throw Error("stretch: the C3D file has no frame rate");
+  filter::validate(params.filter, c.rate);
+  MarkerStretch out;
+  out.rate = c.rate;
+  out.skeleton = motion::skeleton_from_hierarchy(set);
+  const motion::MarkerBinding b =
+      motion::bind_marker_set(set, out.skeleton, metres_per_unit(c.units));
+  const std::vector<int> index = motion::match_labels(set, c.labels);
+  for (int i : index) out.matched_labels += i >= 0;
+  if (out.matched_labels == 0) {
+    throw Error("stretch: none of the file's marker labels is in marker set '" + set.name + "'");
+  }
+  const auto frames = static_cast<std::size_t>(c.frame_count());
+  std::vector<Eigen::MatrixX3d> markers(frames);
+  std::vector<std::vector<std::uint8_t>> valid(frames);
+  for (std::size_t t = 0; t < frames; ++t) {
+    markers[t].setZero(static_cast<Eigen::Index>(set.markers.size()), 3);
+    valid[t].assign(set.markers.size(), 0);
+    for (int k = 0; k < c.point_count(); ++k) {
+      const int i = index[static_cast<std::size_t>(k)];
+      if (i < 0) continue;
+      markers[t].row(i) = c.point(static_cast<int>(t), k).transpose();
+      valid[t][static_cast<std::size_t>(i)] = c.valid(static_cast<int>(t), k);
+    }
+  }
+  const auto sol = motion::solve_markers(b, markers, valid);
+  const int nj = out.skeleton.size();
+  std::vector<Eigen::MatrixX3d> original;
+  Eigen::MatrixXd traj(c.frame_count(), 3 * nj);
+  for (std::size_t t = 0; t < frames; ++t) {
+    for (auto st : sol[t].state) {
+      out.held_joint_frames += st == motion::JointState::kHeld ||
+                               st == motion::JointState::kMissing ||
+                               st == motion::JointState::kUnsolved;
+    }
+    original.push_back(sol[t].positions);
+    for (int j = 0; j < nj; ++j) {
+      traj.block<1, 3>(static_cast<Eigen::Index>(t), 3 * j) = sol[t].positions.row(j);
+    }
+  }
+  const Eigen::MatrixXd ftraj = filter::cartoon_filter(traj, c.rate, params.filter);
+  std::vector<Eigen::MatrixX3d> filtered(frames, Eigen::MatrixX3d(nj, 3));
+  for (std::size_t t = 0; t < frames; ++t) {
+    for (int j = 0; j < nj; ++j) {
+      filtered[t].row(j) = ftraj.block<1, 3>(static_cast<Eigen::Index>(t), 3 * j);
+    }
+  }
+  out.result =
+      stretch_positions(out.skeleton, c.rate, std::move(original), std::move(filtered), params);
+  return out;
+}
+
+motion::MotionClip positions_bvh(const motion::Skeleton& skeleton,
+                                 const std::vector<Eigen::MatrixX3d>& positions, double rate_hz) {
+  motion::MotionClip out;
+  out.skeleton = skeleton;
+  out.frame_time = 1.0 / rate_hz;
+  out.channels.resize(static_cast<Eigen::Index>(positions.size()), skeleton.channel_count());
+  for (std::size_t t = 0; t < positions.size(); ++t) {
+    const auto f = motion::hierarchy_frame(skeleton, positions[t]);
+    for (std::size_t k = 0; k < f.size(); ++k) {
+      out.channels(static_cast<Eigen::Index>(t), static_cast<Eigen::Index>(k)) = f[k];
+    }
+  }
+  return out;
+}
+
 }  // namespace toonstage::stretch

@@ -18,6 +18,8 @@
 //   the cartoon filter in position space; rotations alone keep bone lengths, these targets pull
 //   the chains longer on anticipation and follow-through.
 #include "core/filter/cartoon_filter.hpp"
+#include "core/motion/c3d.hpp"
+#include "core/motion/marker_set.hpp"
 #include "core/motion/skeleton.hpp"
 #include "core/stretch/stretch_solver.hpp"
 
@@ -105,5 +107,22 @@ StretchResult stretch_clip(const motion::MotionClip& clip, const StretchParams& 
 // The stretched result as a BVH clip on motion::stretchable_skeleton(clip.skeleton).
 motion::MotionClip stretched_bvh(const motion::MotionClip& filtered_clip,
                                  const StretchResult& result);
+
+// Marker input (a C3D file): markers matched to `set` by label, solved to joints
+// (motion::solve_markers), joint positions cartoon-filtered (p̃), then stretch_positions(). The set
+// needs a hierarchy (motion::skeleton_from_hierarchy); units are the file's.
+struct MarkerStretch {
+  motion::Skeleton skeleton;  // the set's hierarchy, position channels
+  StretchResult result;
+  int matched_labels = 0;     // file labels found in the set
+  int held_joint_frames = 0;  // joint-frames with no marker (held or missing)
+  double rate = 0.0;
+};
+MarkerStretch stretch_markers(const motion::C3dFile& file, const motion::MarkerSet& set,
+                              const StretchParams& params);
+
+// Positions per frame as a BVH clip on a position-channel skeleton (motion::hierarchy_frame).
+motion::MotionClip positions_bvh(const motion::Skeleton& skeleton,
+                                 const std::vector<Eigen::MatrixX3d>& positions, double rate_hz);
 
 }  // namespace toonstage::stretch

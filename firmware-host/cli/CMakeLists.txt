@@ -6,10 +6,11 @@ toonstage_executable(toonstage
   DEPS toonstage_cli_deps)
 # Every library a command may use; later issues add theirs here.
 add_library(toonstage_cli_deps INTERFACE)
-target_link_libraries(toonstage_cli_deps INTERFACE toonstage_core_common CLI11::CLI11)
+target_link_libraries(toonstage_cli_deps INTERFACE toonstage_core_common CLI11::CLI11
+                                                nlohmann_json::nlohmann_json)
 foreach(lib toonstage_core_motion toonstage_core_filter toonstage_core_stretch
             toonstage_core_surface toonstage_core_appearance toonstage_core_render
-            toonstage_core_stage toonstage_drivers toonstage_sim toonstage_host)
+            toonstage_core_stage toonstage_drivers toonstage_sim toonstage_sim_performer toonstage_host)
   if(TARGET ${lib})
     target_link_libraries(toonstage_cli_deps INTERFACE ${lib})
   endif()

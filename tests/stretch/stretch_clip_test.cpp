@@ -153,3 +153,68 @@ TEST(Edits, ErrorsNameFileLineAndKey) {
     EXPECT_EQ(e.line(), 3u);
   }
 }
+
+TEST(StretchMarkers, VirtualMarkerFileSolvesAndStretches) {
+  // Virtual markers of a hand-posed figure with the CMU hierarchy, in millimetres.
+  const motion::MarkerSet set = motion::cmu31_marker_set();
+  const motion::Skeleton sk = motion::skeleton_from_hierarchy(set);
+  const motion::MarkerBinding b = motion::bind_marker_set(set, sk, 0.001);
+  motion::C3dFile c;
+  c.rate = 100.0;
+  c.units = "mm";
+  c.labels = set.labels();
+  const int frames = 120;
+  const auto nm = static_cast<int>(c.labels.size());
+  c.points.resize(frames, 3 * nm);
+  c.valid.setOnes(frames, nm);
+  c.residuals.setZero(frames, nm);
+  std::vector<Eigen::MatrixX3d> truth;
+  for (int t = 0; t < frames; ++t) {
+    Eigen::MatrixX3d p(sk.size(), 3);
+    for (int j = 0; j < sk.size(); ++j) {
+      const int par = sk.joint(j).parent;
+      // Joints the set solves from their parent's markers sit on the parent, as in CMU files.
+      const std::string& name = sk.joint(j).name;
+      const bool shared = name.find("HipJoint") != std::string::npos || name == "LowerBack" ||
+                          name == "Neck" || name.find("Shoulder") != std::string::npos ||
+                          name.find("FingerBase") != std::string::npos ||
+                          name.find("Thumb") != std::string::npos;
+      const Eigen::RowVector3d dir =
+          shared ? Eigen::RowVector3d::Zero()
+                 : Eigen::RowVector3d(std::sin(j * 1.3), std::cos(j * 0.7), 0.3 * std::sin(j));
+      p.row(j) = par < 0 ? Eigen::RowVector3d(10.0 * t, 900, 0)
+                         : Eigen::RowVector3d(p.row(par) + 100.0 * dir);
+      // Swing one hand so the filter has something to exaggerate.
+      if (name == "LeftHand") p.row(j) += Eigen::RowVector3d(0, 80.0 * std::sin(t * 0.2), 0);
+    }
+    truth.push_back(p);
+    const Eigen::MatrixX3d m = motion::virtual_markers(b, motion::hierarchy_frame(sk, p));
+    for (int k = 0; k < nm; ++k) c.points.block<1, 3>(t, 3 * k) = m.row(k);
+  }
+  c.valid(50, 0) = 0;  // one occluded pelvis marker
+  StretchParams p = params();
+  const MarkerStretch m = stretch_markers(c, set, p);
+  EXPECT_EQ(m.matched_labels, nm);
+  EXPECT_EQ(m.held_joint_frames, 0);
+  ASSERT_EQ(m.result.original.size(), static_cast<std::size_t>(frames));
+  // Markers solve back to the joints.
+  double worst = 0.0;
+  for (int t = 0; t < frames; ++t) {
+    worst = std::max(
+        worst, (m.result.original[static_cast<std::size_t>(t)] - truth[static_cast<std::size_t>(t)])
+                   .cwiseAbs()
+                   .maxCoeff());
+  }
+  EXPECT_LT(worst, 1e-6);
+  EXPECT_GT(m.result.stats.bone_ratio_max, 1.001);
+  // And the positions BVH reads back to the stretched positions.
+  const auto bvh = positions_bvh(m.skeleton, m.result.stretched, m.rate);
+  const auto back = motion::parse_bvh(motion::to_bvh_string(bvh), "p.bvh");
+  EXPECT_LT((motion::joint_positions(back.skeleton, back.frame(60)) - m.result.stretched[60])
+                .cwiseAbs()
+                .maxCoeff(),
+            1e-9);
+  motion::C3dFile none = c;
+  for (auto& l : none.labels) l = "X" + l;
+  EXPECT_THROW(stretch_markers(none, set, p), Error);
+}
