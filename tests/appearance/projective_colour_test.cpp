@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <random>
 
+#include "core/appearance/depth_raster.hpp"
 #include "core/appearance/diffusion_contraction.hpp"
 #include "core/common/error.hpp"
 #include "core/render/toon_renderer.hpp"
@@ -263,4 +264,47 @@ TEST(DiffusionContraction, FillsUnseenVerticesFromNeighbours) {
   p.mu = 2;
   EXPECT_THROW(dc.apply(rho, p), toonstage::Error);
   EXPECT_THROW(ta::DiffusionContraction(mesh.F, 3), toonstage::Error);
+}
+
+TEST(DepthRaster, AgreesWithTheGlDepthMap) {
+  const auto& perf = performer();
+  const auto cams = ring_cameras(2);
+  tr::ToonRenderer r(kW / 2, kH / 2);
+  for (auto cam : cams) {
+    cam.dist = (cv::Mat_<double>(1, 5) << -0.15, 0.05, 0.0, 0.0, 0.0);
+    const cv::Mat gl = r.render_depth(perf.mesh, cam);
+    const cv::Mat cpu = ta::rasterise_depth(perf.mesh.V, perf.mesh.F, cam, kW / 2, kH / 2);
+    int both = 0, agree = 0, coverage_differs = 0;
+    for (int y = 0; y < gl.rows; ++y)
+      for (int x = 0; x < gl.cols; ++x) {
+        const float a = gl.at<float>(y, x), b = cpu.at<float>(y, x);
+        if (std::isinf(a) != std::isinf(b)) {
+          ++coverage_differs;
+        } else if (!std::isinf(a)) {
+          ++both;
+          agree += std::abs(a - b) < 0.005f * a;
+        }
+      }
+    EXPECT_GT(both, 3000);
+    EXPECT_GT(agree, 0.99 * both);             // interior: same depth
+    EXPECT_LT(coverage_differs, 0.03 * both);  // silhouette pixels may differ
+  }
+}
+
+TEST(DepthRaster, FeedsVisibilityLikeTheRenderer) {
+  const auto& perf = performer();
+  const auto cams = ring_cameras(4);
+  tr::ToonRenderer r(kW, kH);
+  Capture cap = capture(r, perf.mesh, cams);
+  Eigen::MatrixXf w_gl, c_gl, w_cpu, c_cpu;
+  ta::project_colours(perf.mesh.V, perf.mesh.N, cap.views(cams), {}, w_gl, c_gl);
+  for (std::size_t l = 0; l < cams.size(); ++l)
+    cap.depths[l] = ta::rasterise_depth(perf.mesh.V, perf.mesh.F, cams[l], kW / 2, kH / 2);
+  ta::project_colours(perf.mesh.V, perf.mesh.N, cap.views(cams), {}, w_cpu, c_cpu);
+  const Eigen::ArrayXXf seen_gl = (w_gl.array() > 0).cast<float>();
+  const Eigen::ArrayXXf seen_cpu = (w_cpu.array() > 0).cast<float>();
+  const double differ = (seen_gl - seen_cpu).abs().sum() / seen_gl.sum();
+  EXPECT_LT(differ, 0.03);  // a half-resolution CPU map decides visibility like the GL one
+  EXPECT_THROW(ta::rasterise_depth(perf.mesh.V, perf.mesh.F.array() + 1000000, cams[0], 10, 10),
+               toonstage::Error);
 }

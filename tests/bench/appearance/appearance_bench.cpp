@@ -12,6 +12,7 @@
 
 #include <map>
 
+#include "core/appearance/depth_raster.hpp"
 #include "core/appearance/diffusion_contraction.hpp"
 #include "core/appearance/projective_colour.hpp"
 #include "core/render/frame_encode.hpp"
@@ -114,6 +115,17 @@ void BM_DepthMaps_20k_x4(benchmark::State& state) {
     for (const auto& c : cams) benchmark::DoNotOptimize(r.render_depth(mesh, c).data);
 }
 BENCHMARK(BM_DepthMaps_20k_x4)->Arg(320)->Arg(640)->Unit(benchmark::kMillisecond);
+
+// The same visibility input from the CPU z-buffer (no GL context; the colour thread can run it).
+void BM_CpuDepthMaps_20k_x4(benchmark::State& state) {
+  const auto& mesh = performer(20000).mesh;
+  const int w = static_cast<int>(state.range(0)), h = w * 3 / 4;
+  const auto cams = stage_cameras(640, 480);
+  for (auto _ : state)
+    for (const auto& c : cams)
+      benchmark::DoNotOptimize(ta::rasterise_depth(mesh.V, mesh.F, c, w, h).data);
+}
+BENCHMARK(BM_CpuDepthMaps_20k_x4)->Arg(320)->Arg(640)->Unit(benchmark::kMillisecond);
 
 void BM_DiffusionContraction_20k(benchmark::State& state) {
   const auto& mesh = performer(20000).mesh;

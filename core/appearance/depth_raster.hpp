@@ -1,0 +1,21 @@
+#pragma once
+// A CPU z-buffer of a triangle mesh seen by a camera: the visibility input of projective colour
+// without a GL context. Same contract as render::ToonRenderer::render_depth (camera-space z per
+// pixel, +inf where empty, lens distortion applied per vertex), so either can feed
+// CameraObservation::depth. On llvmpipe, which is triangle-bound, this is the faster choice for
+// dense meshes at visibility resolutions (see docs/performance.md); on a GPU prefer the renderer.
+#include <opencv2/core.hpp>
+
+#include <Eigen/Core>
+
+#include "core/appearance/camera.hpp"
+
+namespace toonstage::appearance {
+
+// width x height CV_32FC1 (the camera is scaled to that size). Triangles with a vertex nearer
+// than `near_z` (or behind the camera) are skipped. Throws toonstage::Error on bad sizes or
+// face indices out of range.
+cv::Mat rasterise_depth(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F, const Camera& camera,
+                        int width, int height, double near_z = 0.01);
+
+}  // namespace toonstage::appearance
