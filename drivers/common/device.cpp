@@ -18,11 +18,12 @@ const char* to_string(DeviceState s) {
 void HealthTracker::on_frame(stage::Nanos host_ns) {
   ++frames_;
   const stage::Nanos prev = last_frame_ns_.exchange(host_ns);
-  if (prev > 0 && host_ns > prev) {
-    const double inst = 1e9 / static_cast<double>(host_ns - prev);
+  if (prev > 0 && host_ns >= prev) {
+    // EWMA of the arrival interval (~32-frame memory), not of 1/interval: bursty arrivals would
+    // bias a mean of instantaneous rates high. fps_ holds the mean interval in ns.
+    const double dt = static_cast<double>(host_ns - prev);
     const double old = fps_.load();
-    // EWMA with ~16-frame memory: smooth enough for a monitor, quick to show a stall.
-    fps_.store(old == 0.0 ? inst : old + (inst - old) / 16.0);
+    fps_.store(old == 0.0 ? dt : old + (dt - old) / 32.0);
   }
 }
 
@@ -63,7 +64,10 @@ Health HealthTracker::snapshot() const {
   h.last_frame_ns = last_frame_ns_.load();
   // A stalled stream shows 0 fps rather than its last rate.
   const stage::Nanos now = stage::monotonic_now_ns();
-  h.fps = (h.last_frame_ns > 0 && now - h.last_frame_ns < 1'000'000'000) ? fps_.load() : 0.0;
+  const double interval = fps_.load();
+  h.fps = (h.last_frame_ns > 0 && now - h.last_frame_ns < 1'000'000'000 && interval > 0)
+              ? 1e9 / interval
+              : 0.0;
   std::lock_guard lock(mutex_);
   h.last_error = last_error_;
   h.counters = counters_;

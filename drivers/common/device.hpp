@@ -63,7 +63,7 @@ class HealthTracker {
   std::atomic<std::uint64_t> frames_{0}, drops_{0}, duplicates_{0}, late_{0}, errors_{0},
       reconnects_{0};
   std::atomic<stage::Nanos> last_frame_ns_{0};
-  std::atomic<double> fps_{0.0};
+  std::atomic<double> fps_{0.0};  // smoothed arrival interval, ns
   mutable std::mutex mutex_;
   std::string last_error_;
   std::map<std::string, std::uint64_t> counters_;

@@ -144,6 +144,7 @@ void SimCamera::run() {
   }
   const auto& st = options_.settings;
   const double period_ns = 1e9 / st.fps;
+  start_ns_ = stage::monotonic_now_ns();  // after the (possibly slow) source set-up
   std::uint64_t k = 0;
   std::deque<std::pair<stage::Nanos, std::shared_ptr<stage::CameraFrame>>> outbox;
   std::uniform_real_distribution<double> uni(0.0, 1.0);
@@ -164,9 +165,17 @@ void SimCamera::run() {
       if (stop_) break;
       todo.assign(triggers_.begin(), triggers_.end());
       triggers_.clear();
-      if (free_run && stage::monotonic_now_ns() >= due) {
+      const stage::Nanos now = stage::monotonic_now_ns();
+      if (free_run && now >= due) {
         todo.emplace_back(due, std::nullopt);
         ++k;
+        // Fell more than a period behind (slow render, VM jitter): like a camera that cannot
+        // keep up, expose the next frame on the next period instead of catching up in a burst.
+        const auto behind = static_cast<std::uint64_t>(static_cast<double>(now - due) / period_ns);
+        if (behind > 0) {
+          k += behind;
+          health_.add_counter("late_exposures", behind);
+        }
       }
     }
     for (const auto& [when, trig] : todo) {

@@ -107,11 +107,16 @@ Status make_camera(const CameraSpec& spec, std::unique_ptr<drivers::CameraDevice
     o.settings = spec.settings;
     if (spec.test_pattern) {
       o.source = test_pattern_source();
-    } else if (!spec.sim.source || spec.ring_count > 0) {
-      const auto ring = ring_cameras(std::max(spec.ring_count, spec.ring_index + 1),
-                                     spec.settings.width, spec.settings.height);
-      o.source = performer_frame_source(ring[static_cast<std::size_t>(spec.ring_index)],
-                                        shared_performer(), shared_motion(30.0));
+    } else {
+      appearance::Camera view;
+      if (spec.calibration) {
+        view = *spec.calibration;
+      } else {
+        const auto ring = ring_cameras(std::max(spec.ring_count, spec.ring_index + 1),
+                                       spec.settings.width, spec.settings.height);
+        view = ring[static_cast<std::size_t>(std::max(0, spec.ring_index))];
+      }
+      o.source = performer_frame_source(view, shared_performer(), shared_motion(30.0));
     }
     *out = std::make_unique<SimCamera>(std::move(o));
     return Status::ok();

@@ -8,9 +8,11 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "core/appearance/camera.hpp"
 #include "drivers/cameras/camera_device.hpp"
 #include "drivers/markers/hub/hub_source.hpp"
 #include "drivers/markers/playback/playback_source.hpp"
@@ -43,10 +45,11 @@ struct CameraSpec {
   std::string id = "cam0";
   std::string device;  // v4l2: node path; aravis: device id or address
   drivers::CameraSettings settings;
-  // sim: the frame source (default: the performer seen from ring position `ring_index` of
-  // `ring_count`), drops and delays.
+  // sim: drops and delays (SimCameraOptions::source is replaced: the performer rendered from
+  // `calibration`, else from ring position `ring_index` of `ring_count`, or the test pattern).
   SimCameraOptions sim;
   int ring_index = 0, ring_count = 4;
+  std::optional<appearance::Camera> calibration;  // sim: render from here instead of the ring
   bool test_pattern = false;  // sim: GL-free pattern instead of the performer render
 };
 
