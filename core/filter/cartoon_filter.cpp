@@ -71,24 +71,95 @@ std::vector<double> log_kernel(const CartoonFilterParams& p, double rate_hz) {
 
 namespace {
 
+// Live mode in steady state (full history, t + lookahead just arrived) is a fixed causal FIR:
+// the predicted samples are linear in the last live_fit_frames samples, so their kernel taps
+// fold onto those. Offsets o = omin..lookahead relative to the output frame.
+struct FoldedKernel {
+  int omin = 0;
+  std::vector<double> w;
+};
+
+FoldedKernel fold_live_kernel(const std::vector<double>& kernel, int radius, int look, int fit,
+                              int degree) {
+  FoldedKernel f;
+  f.omin = std::min(-radius, look - fit + 1);
+  f.w.assign(static_cast<std::size_t>(look - f.omin + 1), 0.0);
+  auto at = [&](int o) -> double& { return f.w[static_cast<std::size_t>(o - f.omin)]; };
+  for (int o = -radius; o <= look; ++o) at(o) += kernel[static_cast<std::size_t>(o + radius)];
+  const int terms = std::min(degree + 1, fit);
+  Eigen::MatrixXd v(fit, terms);
+  for (int r = 0; r < fit; ++r) {
+    const double x = static_cast<double>(r - fit + 1);
+    double xp = 1.0;
+    for (int d = 0; d < terms; ++d) {
+      v(r, d) = xp;
+      xp *= x;
+    }
+  }
+  const Eigen::MatrixXd pinv = (v.transpose() * v).ldlt().solve(v.transpose());
+  for (int o = look + 1; o <= radius; ++o) {
+    const double k = kernel[static_cast<std::size_t>(o + radius)];
+    const double x = static_cast<double>(o - look);
+    for (int r = 0; r < fit; ++r) {
+      double pr = 0.0;
+      double xp = 1.0;
+      for (int d = 0; d < terms; ++d) {
+        pr += pinv(d, r) * xp;
+        xp *= x;
+      }
+      at(look - fit + 1 + r) += k * pr;
+    }
+  }
+  return f;
+}
+
+// Scratch kept across frames (no allocation per frame once sized).
+struct Work {
+  std::vector<double> scratch;
+  std::vector<const double*> rows;
+  FoldedKernel folded;
+  bool live_fold = false;
+};
+
 // The one per-frame routine both forms run. `row(i)` returns the raw input frame i for
 // lo <= i <= known_end. Writes the filtered frame t.
 template <class RowFn>
 class FrameFilter {
  public:
-  FrameFilter(int channels, int radius, const CartoonFilterParams& p,
-              const std::vector<double>& kernel, std::vector<double>& scratch)
+  FrameFilter(int channels, int radius, int look, const CartoonFilterParams& p,
+              const std::vector<double>& kernel, Work& work)
       : c_(channels),
         radius_(radius),
+        look_(look),
         mode_(p.mode),
         fit_(p.live_fit_frames),
         degree_(p.live_fit_degree),
         kernel_(kernel),
-        scratch_(scratch) {}
+        work_(work),
+        scratch_(work.scratch),
+        rows_(work.rows) {
+    if (mode_ == FilterMode::kLive && !work_.live_fold) {
+      work_.folded = fold_live_kernel(kernel_, radius_, look_, fit_, degree_);
+      work_.live_fold = true;
+    }
+  }
 
   void run(std::int64_t t, std::int64_t known_end, const RowFn& row, double* out) {
     const std::size_t taps = static_cast<std::size_t>(2 * radius_ + 1);
     const auto cs = static_cast<std::size_t>(c_);
+    if (mode_ == FilterMode::kLive && known_end == t + look_ && t + work_.folded.omin >= 0) {
+      // Steady state: the folded causal FIR (same values as predicting then convolving).
+      const FoldedKernel& f = work_.folded;
+      for (int c = 0; c < c_; ++c) out[c] = 0.0;
+      for (std::size_t k = 0; k < f.w.size(); ++k) {
+        const double w = f.w[k];
+        const double* r = row(t + f.omin + static_cast<std::int64_t>(k));
+        for (int c = 0; c < c_; ++c) out[c] += w * r[c];
+      }
+      const double* centre = row(t);
+      for (int c = 0; c < c_; ++c) out[c] = centre[c] - out[c];
+      return;
+    }
     // scratch: [taps rows of boundary samples][3 rows of fit coefficients]
     scratch_.resize((taps + 3) * cs);
     rows_.resize(taps);
@@ -164,12 +235,14 @@ class FrameFilter {
 
   int c_;
   int radius_;
+  int look_;
   FilterMode mode_;
   int fit_;
   int degree_;
   const std::vector<double>& kernel_;
+  Work& work_;
   std::vector<double>& scratch_;
-  std::vector<const double*> rows_;
+  std::vector<const double*>& rows_;
   bool have_fit_ = false;
 };
 
@@ -187,8 +260,8 @@ Eigen::MatrixXd cartoon_filter(const Eigen::MatrixXd& samples, double rate_hz,
                                                                              samples.cols());
   if (frames == 0) return out;
   auto row = [&](std::int64_t i) { return in.data() + i * channels; };
-  std::vector<double> scratch;
-  FrameFilter<decltype(row)> f(channels, radius, params, kernel, scratch);
+  Work work;
+  FrameFilter<decltype(row)> f(channels, radius, look, params, kernel, work);
   for (std::int64_t t = 0; t < frames; ++t) {
     const std::int64_t known_end = std::min<std::int64_t>(t + look, frames - 1);
     f.run(t, known_end, row, out.data() + t * channels);
@@ -207,6 +280,7 @@ void StreamingCartoonFilter::configure() {
   radius_ = kernel_radius(params_, rate_hz_);
   lookahead_ = filter::lookahead_frames(params_, rate_hz_);
   kernel_ = log_kernel(params_, rate_hz_);
+  work_ = std::make_shared<Work>();
   const std::int64_t needed = 2 * radius_ + params_.live_fit_frames + 4;
   if (needed > capacity_) {
     // Grow the ring, keeping the frames it holds.
@@ -229,7 +303,8 @@ const double* StreamingCartoonFilter::row(std::int64_t i) const {
 void StreamingCartoonFilter::emit(std::int64_t t, std::int64_t known_end, bool,
                                   std::span<double> out) {
   auto rowfn = [this](std::int64_t i) { return row(i); };
-  FrameFilter<decltype(rowfn)> f(channels_, radius_, params_, kernel_, scratch_);
+  FrameFilter<decltype(rowfn)> f(channels_, radius_, lookahead_, params_, kernel_,
+                                 *static_cast<Work*>(work_.get()));
   f.run(t, known_end, rowfn, out.data());
 }
 

@@ -28,6 +28,7 @@
 #include <Eigen/Core>
 
 #include <cstdint>
+#include <memory>
 #include <span>
 #include <vector>
 
@@ -114,7 +115,7 @@ class StreamingCartoonFilter {
   std::int64_t emitted_ = 0;  // next frame to emit
   std::int64_t skipped_ = 0;
   bool finished_ = false;
-  std::vector<double> scratch_;
+  std::shared_ptr<void> work_;  // per-frame scratch (see cartoon_filter.cpp)
 };
 
 }  // namespace toonstage::filter

@@ -32,16 +32,12 @@ Eigen::Matrix3d rotation_of(std::span<const double> frame, int first, const std:
 Eigen::Vector3d euler_nearest(const Eigen::Matrix3d& R, const int axes[3],
                               const Eigen::Vector3d& reference) {
   const Eigen::Vector3d e = R.eulerAngles(axes[0], axes[1], axes[2]) * kDeg;
-  // The other Tait–Bryan solution of the same rotation.
+  // The other Tait–Bryan solution of the same rotation (R_a(α+π)R_b(π−β)R_c(γ+π) = R for any
+  // three distinct axes; the EulerNearest test checks all six orders).
   const Eigen::Vector3d e2(e[0] + 180.0, 180.0 - e[1], e[2] + 180.0);
   Eigen::Vector3d best = e;
   double best_d = std::numeric_limits<double>::infinity();
   for (const Eigen::Vector3d& c : {e, e2}) {
-    // Keep only candidates that really are R (guards the identity above for every order).
-    const Eigen::Matrix3d back = motion::axis_rotation(axes[0], c[0]) *
-                                 motion::axis_rotation(axes[1], c[1]) *
-                                 motion::axis_rotation(axes[2], c[2]);
-    if ((back - R).cwiseAbs().maxCoeff() > 1e-6) continue;
     Eigen::Vector3d w;
     for (int a = 0; a < 3; ++a) w[a] = wrap_near(c[a], reference[a]);
     const double d = (w - reference).squaredNorm();

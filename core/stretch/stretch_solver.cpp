@@ -74,6 +74,7 @@ void StretchSolver::init(int joints, const std::vector<std::pair<int, int>>& bon
     Lu_ = L_;
   }
   LuT_ = Lu_.transpose();
+  N_ = LuT_ * Lu_;
   delta_.resize(n_, 3);
   rhs_.resize(Lu_.cols(), 3);
   x_.resize(Lu_.cols(), 3);
@@ -110,7 +111,7 @@ SolveStatus StretchSolver::set_constraints(const ConstraintSet& set) {
       f->unknown_of_joint[static_cast<std::size_t>(j)] =
           j == r ? -1 : (r >= 0 && j > r ? j - 1 : j);
     }
-    Eigen::SparseMatrix<double> A = LuT_ * Lu_;
+    Eigen::SparseMatrix<double> A = N_;
     for (std::size_t i = 0; i < set.joints.size(); ++i) {
       const int u = f->unknown_of_joint[static_cast<std::size_t>(set.joints[i])];
       if (u >= 0) A.coeffRef(u, u) += set.weights[i];
@@ -127,6 +128,19 @@ SolveStatus StretchSolver::set_constraints(const ConstraintSet& set) {
         return {SolveStatus::Code::kSingular,
                 "normal equations are singular (free root and no constraint?)"};
       }
+    }
+    if (A.rows() > 0) {
+      // Keep the factor as plain arrays for the per-frame solve (see back_substitute).
+      const auto& Lf = f->ldlt.matrixL().nestedExpression();
+      f->col_start.assign(Lf.outerIndexPtr(), Lf.outerIndexPtr() + Lf.outerSize() + 1);
+      f->row.assign(Lf.innerIndexPtr(), Lf.innerIndexPtr() + Lf.nonZeros());
+      f->val.assign(Lf.valuePtr(), Lf.valuePtr() + Lf.nonZeros());
+      const auto d = f->ldlt.vectorD();
+      f->inv_d.resize(static_cast<std::size_t>(d.size()));
+      for (Eigen::Index i = 0; i < d.size(); ++i)
+        f->inv_d[static_cast<std::size_t>(i)] = 1.0 / d[i];
+      const auto& P = f->ldlt.permutationP().indices();
+      f->perm.assign(P.data(), P.data() + P.size());
     }
     ++factorisations_;
     if (cache_.size() >= std::max<std::size_t>(1, options_.cache_size)) {
@@ -157,18 +171,24 @@ SolveStatus StretchSolver::solve(const Eigen::MatrixX3d& filtered, const Eigen::
   if (!filtered.allFinite() || !targets.allFinite()) {
     return {SolveStatus::Code::kInvalidInput, "non-finite pose or target"};
   }
-  delta_.noalias() = L_ * filtered;
-  if (options_.fix_root) {
-    const Eigen::RowVector3d root = filtered.row(options_.root);
-    delta_.noalias() -= Lroot_ * root;
+  // Lᵤᵀ(δ − L_root·p̃_root) = LᵤᵀLᵤ·p̃ᵤ since δ = L·p̃: one sparse product with the precomputed
+  // N = LᵤᵀLᵤ.
+  if (!options_.fix_root) {
+    rhs_.noalias() = N_ * filtered;
+  } else if (options_.root == 0) {
+    rhs_.noalias() = N_ * filtered.bottomRows(n_ - 1);
+  } else {
+    for (int j = 0, k = 0; j < n_; ++j) {
+      if (j != options_.root) delta_.row(k++) = filtered.row(j);
+    }
+    rhs_.noalias() = N_ * delta_.topRows(n_ - 1);
   }
-  rhs_.noalias() = LuT_ * delta_;
   for (std::size_t i = 0; i < current_.joints.size(); ++i) {
     const int u = active_->unknown_of_joint[static_cast<std::size_t>(current_.joints[i])];
     if (u >= 0) rhs_.row(u) += current_.weights[i] * targets.row(static_cast<Eigen::Index>(i));
   }
   out.resize(n_, 3);
-  if (rhs_.rows() > 0) x_ = active_->ldlt.solve(rhs_);
+  if (rhs_.rows() > 0) back_substitute(*active_);
   for (int j = 0; j < n_; ++j) {
     const int u = active_->unknown_of_joint[static_cast<std::size_t>(j)];
     if (u < 0) {
@@ -178,6 +198,50 @@ SolveStatus StretchSolver::solve(const Eigen::MatrixX3d& filtered, const Eigen::
     }
   }
   return {};
+}
+
+void StretchSolver::back_substitute(const Factor& f) {
+  // x = Pᵀ·L⁻ᵀ·D⁻¹·L⁻¹·P·b on the factor's CSC arrays with the three right-hand sides
+  // interleaved: the same arithmetic as SimplicialLDLT::solve without its per-column passes.
+  const auto m = static_cast<std::size_t>(rhs_.rows());
+  y_.resize(3 * m);
+  for (std::size_t i = 0; i < m; ++i) {
+    const auto pi = static_cast<std::size_t>(f.perm[i]);
+    for (int a = 0; a < 3; ++a)
+      y_[3 * pi + static_cast<std::size_t>(a)] = rhs_(static_cast<Eigen::Index>(i), a);
+  }
+  double* y = y_.data();
+  for (std::size_t j = 0; j < m; ++j) {
+    const double y0 = y[3 * j], y1 = y[3 * j + 1], y2 = y[3 * j + 2];
+    for (int k = f.col_start[j]; k < f.col_start[j + 1]; ++k) {
+      const auto i = static_cast<std::size_t>(f.row[static_cast<std::size_t>(k)]);
+      const double v = f.val[static_cast<std::size_t>(k)];
+      y[3 * i] -= v * y0;
+      y[3 * i + 1] -= v * y1;
+      y[3 * i + 2] -= v * y2;
+    }
+  }
+  for (std::size_t j = 0; j < m; ++j) {
+    for (int a = 0; a < 3; ++a) y[3 * j + static_cast<std::size_t>(a)] *= f.inv_d[j];
+  }
+  for (std::size_t j = m; j-- > 0;) {
+    double y0 = y[3 * j], y1 = y[3 * j + 1], y2 = y[3 * j + 2];
+    for (int k = f.col_start[j]; k < f.col_start[j + 1]; ++k) {
+      const auto i = static_cast<std::size_t>(f.row[static_cast<std::size_t>(k)]);
+      const double v = f.val[static_cast<std::size_t>(k)];
+      y0 -= v * y[3 * i];
+      y1 -= v * y[3 * i + 1];
+      y2 -= v * y[3 * i + 2];
+    }
+    y[3 * j] = y0;
+    y[3 * j + 1] = y1;
+    y[3 * j + 2] = y2;
+  }
+  for (std::size_t i = 0; i < m; ++i) {
+    const auto pi = static_cast<std::size_t>(f.perm[i]);
+    for (int a = 0; a < 3; ++a)
+      x_(static_cast<Eigen::Index>(i), a) = y[3 * pi + static_cast<std::size_t>(a)];
+  }
 }
 
 double StretchSolver::objective(const Eigen::MatrixX3d& filtered, const Eigen::MatrixX3d& targets,

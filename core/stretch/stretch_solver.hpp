@@ -87,7 +87,11 @@ class StretchSolver {
     Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt;
     std::vector<int> unknown_of_joint;  // −1 for the fixed root
     std::int64_t last_use = 0;
+    // The factor P·A·Pᵀ = L·D·Lᵀ as arrays (L unit lower, strictly-lower part in CSC).
+    std::vector<int> col_start, row, perm;
+    std::vector<double> val, inv_d;
   };
+  void back_substitute(const Factor& f);
 
   void init(int joints, const std::vector<std::pair<int, int>>& bones);
 
@@ -96,7 +100,8 @@ class StretchSolver {
   Eigen::SparseMatrix<double> L_;
   Eigen::SparseMatrix<double> Lu_;  // L with the root column removed (when fixed)
   Eigen::SparseMatrix<double> LuT_;
-  Eigen::VectorXd Lroot_;  // the root column of L
+  Eigen::SparseMatrix<double> N_;  // LuᵀLu
+  Eigen::VectorXd Lroot_;          // the root column of L
   std::map<ConstraintSet, std::unique_ptr<Factor>> cache_;
   Factor* active_ = nullptr;
   ConstraintSet current_;
@@ -106,6 +111,7 @@ class StretchSolver {
   Eigen::MatrixX3d delta_;
   Eigen::MatrixX3d rhs_;
   Eigen::MatrixX3d x_;
+  std::vector<double> y_;
 };
 
 // Dense reference: the same problem solved from scratch with a dense QR of the stacked system

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/QR>
+
 #include <cmath>
 #include <random>
 #include <vector>
@@ -242,4 +244,34 @@ TEST(CartoonFilterParams, Validated) {
   std::vector<double> wrong(3);
   EXPECT_THROW(f.push(wrong, wrong), std::invalid_argument);
   EXPECT_THROW({ StreamingCartoonFilter g(0, 120.0, params(0.05, 1.0)); }, std::invalid_argument);
+}
+
+TEST(StreamingCartoonFilter, LiveModeIsPredictionThenTheCentredKernel) {
+  // Reference: for frame t, fit a parabola to the last live_fit_frames samples up to t+2,
+  // extend the signal with it and apply the centred kernel.
+  const Eigen::MatrixXd in = random_walk(120, 1, 42);
+  auto p = params(0.05, 1.3, FilterMode::kLive);
+  const Eigen::MatrixXd live = cartoon_filter(in, 120.0, p);
+  const auto k = log_kernel(p, 120.0);
+  const int L = static_cast<int>(k.size() / 2);
+  for (int t : {30, 61, 100}) {
+    const int end = t + 2;
+    const int n = p.live_fit_frames;
+    Eigen::MatrixXd v(n, 3);
+    Eigen::VectorXd y(n);
+    for (int r = 0; r < n; ++r) {
+      const double x = r - n + 1;
+      v.row(r) << 1.0, x, x * x;
+      y[r] = in(end - n + 1 + r, 0);
+    }
+    const Eigen::Vector3d c = v.colPivHouseholderQr().solve(y);
+    double acc = 0.0;
+    for (int o = -L; o <= L; ++o) {
+      const int i = t + o;
+      const double x = i - end;
+      const double s = i <= end ? in(i, 0) : c[0] + c[1] * x + c[2] * x * x;
+      acc += k[static_cast<std::size_t>(o + L)] * s;
+    }
+    EXPECT_NEAR(live(t, 0), in(t, 0) - acc, 1e-9) << t;
+  }
 }

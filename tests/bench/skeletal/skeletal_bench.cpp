@@ -1,0 +1,170 @@
+// Per-frame costs of the skeletal pipeline (docs/performance.md, "Skeletal"):
+//   filter: streaming LoG over a CMU frame (96 channels) vs re-running the direct convolution
+//           over the whole clip for each new frame (what a naive live preview would do);
+//   solve:  prefactored sparse stretch solve, 31 joints, 5 constraints, vs a dense least-squares
+//           solve of the same problem from scratch per frame.
+// Run: build-*/tests/bench/skeletal/toonstage_skeletal_bench --benchmark_repetitions=5
+//      --benchmark_report_aggregates_only=true
+#include <benchmark/benchmark.h>
+
+#include <cmath>
+#include <random>
+
+#include "core/filter/cartoon_filter.hpp"
+#include "core/filter/motion_filter.hpp"
+#include "core/motion/marker_set.hpp"
+#include "core/stretch/stretch_solver.hpp"
+
+using namespace toonstage;
+
+namespace {
+
+constexpr double kRate = 120.0;
+constexpr int kChannels = 96;  // the CMU cgspeed BVH frame
+constexpr int kClipFrames = 484;
+
+filter::CartoonFilterParams filter_params(filter::FilterMode mode) {
+  filter::CartoonFilterParams p;
+  p.sigma_s = 0.05;
+  p.amplitude = 1.0;
+  p.mode = mode;
+  return p;
+}
+
+Eigen::MatrixXd clip_samples(int frames, int channels) {
+  Eigen::MatrixXd m(frames, channels);
+  for (int t = 0; t < frames; ++t) {
+    for (int c = 0; c < channels; ++c) m(t, c) = 30.0 * std::sin(0.05 * t * (1 + c % 7) + c);
+  }
+  return m;
+}
+
+void BM_FilterStreaming(benchmark::State& state) {
+  const auto mode = state.range(0) ? filter::FilterMode::kLive : filter::FilterMode::kReview;
+  const Eigen::MatrixXd in = clip_samples(kClipFrames, kChannels);
+  filter::StreamingCartoonFilter f(kChannels, kRate, filter_params(mode));
+  std::vector<double> frame(kChannels), out(kChannels);
+  int t = 0;
+  for (auto _ : state) {
+    for (int c = 0; c < kChannels; ++c) frame[static_cast<std::size_t>(c)] = in(t, c);
+    benchmark::DoNotOptimize(f.push(frame, out));
+    benchmark::DoNotOptimize(out.data());
+    t = (t + 1) % kClipFrames;
+  }
+  state.SetLabel(mode == filter::FilterMode::kLive ? "live" : "review");
+}
+BENCHMARK(BM_FilterStreaming)->Arg(0)->Arg(1);
+
+// Baseline: every new frame re-filters the whole clip by direct convolution.
+void BM_FilterWholeClipPerFrame(benchmark::State& state) {
+  const Eigen::MatrixXd in = clip_samples(kClipFrames, kChannels);
+  const auto p = filter_params(filter::FilterMode::kReview);
+  for (auto _ : state) {
+    Eigen::MatrixXd out = filter::cartoon_filter(in, kRate, p);
+    benchmark::DoNotOptimize(out.data());
+  }
+}
+BENCHMARK(BM_FilterWholeClipPerFrame)->Unit(benchmark::kMicrosecond);
+
+// The rotation-aware filter on BVH frames of the CMU skeleton (encode, filter, decode).
+void BM_MotionFilterStreaming(benchmark::State& state) {
+  const motion::Skeleton hier = motion::skeleton_from_hierarchy(motion::cmu31_marker_set());
+  // The CMU channel layout: root 6 channels, every other joint ZXY rotations.
+  motion::Skeleton sk;
+  using motion::Channel;
+  for (int j = 0; j < hier.size(); ++j) {
+    std::vector<Channel> ch = {Channel::kZrotation, Channel::kYrotation, Channel::kXrotation};
+    if (j == 0)
+      ch.insert(ch.begin(), {Channel::kXposition, Channel::kYposition, Channel::kZposition});
+    sk.add_joint(hier.joint(j).name, hier.joint(j).parent, Eigen::Vector3d(0, 1, 0), ch);
+  }
+  const Eigen::MatrixXd in = clip_samples(kClipFrames, sk.channel_count());
+  filter::StreamingMotionFilter f(sk, kRate, filter_params(filter::FilterMode::kReview));
+  std::vector<double> frame(static_cast<std::size_t>(sk.channel_count())), out(frame.size());
+  int t = 0;
+  for (auto _ : state) {
+    for (int c = 0; c < sk.channel_count(); ++c) frame[static_cast<std::size_t>(c)] = in(t, c);
+    benchmark::DoNotOptimize(f.push(frame, out));
+    t = (t + 1) % kClipFrames;
+  }
+}
+BENCHMARK(BM_MotionFilterStreaming);
+
+struct SolveSetup {
+  motion::Skeleton skeleton = motion::skeleton_from_hierarchy(motion::cmu31_marker_set());
+  stretch::ConstraintSet set;
+  std::vector<Eigen::MatrixX3d> poses;
+  std::vector<Eigen::MatrixX3d> targets;
+  SolveSetup() {
+    for (const char* n : {"LeftHand", "RightHand", "LeftFoot", "RightFoot", "Head"}) {
+      set.joints.push_back(skeleton.find(n));
+      set.weights.push_back(1.0);
+    }
+    std::mt19937 rng(1);
+    std::normal_distribution<double> d(0.0, 1.0);
+    for (int i = 0; i < 64; ++i) {
+      Eigen::MatrixX3d p(skeleton.size(), 3);
+      for (int r = 0; r < p.rows(); ++r) p.row(r) = Eigen::RowVector3d(d(rng), d(rng), d(rng));
+      Eigen::MatrixX3d q(5, 3);
+      for (int k = 0; k < 5; ++k) q.row(k) = 1.2 * p.row(set.joints[static_cast<std::size_t>(k)]);
+      poses.push_back(p);
+      targets.push_back(q);
+    }
+  }
+};
+
+void BM_SolveSparsePrefactored(benchmark::State& state) {
+  SolveSetup s;
+  stretch::StretchSolver solver(s.skeleton);
+  if (!solver.set_constraints(s.set).ok()) state.SkipWithError("factorisation failed");
+  Eigen::MatrixX3d out;
+  std::size_t i = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(solver.solve(s.poses[i], s.targets[i], out));
+    benchmark::DoNotOptimize(out.data());
+    i = (i + 1) % s.poses.size();
+  }
+  state.SetLabel(std::to_string(s.skeleton.size()) + " joints, 5 constraints");
+}
+BENCHMARK(BM_SolveSparsePrefactored);
+
+// Baseline: the same least squares from scratch per frame, dense QR of the stacked system.
+void BM_SolveDenseQR(benchmark::State& state) {
+  SolveSetup s;
+  const Eigen::SparseMatrix<double> L = stretch::skeletal_laplacian(s.skeleton);
+  std::size_t i = 0;
+  for (auto _ : state) {
+    Eigen::MatrixX3d out = stretch::dense_reference_solve(L, s.poses[i], s.set, s.targets[i], true);
+    benchmark::DoNotOptimize(out.data());
+    i = (i + 1) % s.poses.size();
+  }
+}
+BENCHMARK(BM_SolveDenseQR);
+
+// A stronger dense baseline: normal equations formed and Cholesky-factorised per frame.
+void BM_SolveDenseNormalLLT(benchmark::State& state) {
+  SolveSetup s;
+  const Eigen::MatrixXd L = Eigen::MatrixXd(stretch::skeletal_laplacian(s.skeleton));
+  const int n = static_cast<int>(L.rows());
+  std::size_t i = 0;
+  for (auto _ : state) {
+    const Eigen::MatrixX3d& p = s.poses[i];
+    // Root fixed: unknowns 1..n-1.
+    const Eigen::MatrixXd Lu = L.rightCols(n - 1);
+    Eigen::MatrixXd A = Lu.transpose() * Lu;
+    Eigen::MatrixXd b = Lu.transpose() * (L * p - L.col(0) * p.row(0));
+    for (std::size_t k = 0; k < s.set.joints.size(); ++k) {
+      const int u = s.set.joints[k] - 1;
+      A(u, u) += s.set.weights[k];
+      b.row(u) += s.set.weights[k] * s.targets[i].row(static_cast<Eigen::Index>(k));
+    }
+    Eigen::MatrixXd x = A.llt().solve(b);
+    benchmark::DoNotOptimize(x.data());
+    i = (i + 1) % s.poses.size();
+  }
+}
+BENCHMARK(BM_SolveDenseNormalLLT);
+
+}  // namespace
+
+BENCHMARK_MAIN();
