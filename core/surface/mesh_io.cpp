@@ -1,6 +1,7 @@
 #include "core/surface/mesh_io.hpp"
 
 #include "core/common/error.hpp"
+#include "core/surface/heat_weights.hpp"
 
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
@@ -948,6 +949,8 @@ TriMesh read_assimp_mesh(const std::filesystem::path& path, Character* character
 Character read_character(const std::filesystem::path& path) {
   Character c;
   c.mesh = read_assimp_mesh(path, &c);
+  // A skeleton without a skin: weights by heat diffusion.
+  if (!c.has_skin() && c.skeleton.size() > 1) c.weights = heat_weights(c.mesh, c.skeleton);
   return c;
 }
 

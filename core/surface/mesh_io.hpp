@@ -81,7 +81,8 @@ class MeshSequenceReader {
 
 // A rigged character: bind-pose mesh, a skeleton whose rest pose is the bind pose (joint frames
 // aligned with the world, as in BVH; offsets from the bind positions of the bones), and skin
-// weights (#V by #joints). Read through Assimp (glTF 2.0, FBX, COLLADA ...).
+// weights (#V by #joints). Read through Assimp (glTF 2.0, FBX, COLLADA ...). A file with bones
+// but no vertex weights gets heat-diffusion weights (heat_weights.hpp).
 struct Character {
   TriMesh mesh;
   motion::Skeleton skeleton;

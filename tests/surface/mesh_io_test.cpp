@@ -171,3 +171,83 @@ TEST(MeshIo, MakeHumanBodyGroup) {
   EXPECT_EQ(m.face_count(), 2 * 13378);
   ASSERT_EQ(m.UV.rows(), m.vertex_count());
 }
+
+namespace {
+
+std::string base64(const std::vector<unsigned char>& in) {
+  static const char* t = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  for (std::size_t i = 0; i < in.size(); i += 3) {
+    const unsigned v = (in[i] << 16) | ((i + 1 < in.size() ? in[i + 1] : 0) << 8) |
+                       (i + 2 < in.size() ? in[i + 2] : 0);
+    out += t[(v >> 18) & 63];
+    out += t[(v >> 12) & 63];
+    out += i + 1 < in.size() ? t[(v >> 6) & 63] : '=';
+    out += i + 2 < in.size() ? t[v & 63] : '=';
+  }
+  return out;
+}
+
+template <typename T>
+void append(std::vector<unsigned char>& b, std::initializer_list<T> values) {
+  for (T v : values) {
+    const auto* p = reinterpret_cast<const unsigned char*>(&v);
+    b.insert(b.end(), p, p + sizeof(T));
+  }
+}
+
+// A two-bone skinned strip (hip at the origin, knee 1 up) as a self-contained glTF 2.0 file.
+std::string skinned_strip_gltf() {
+  std::vector<unsigned char> b;
+  append<float>(b, {0, 0, 0, 0.2f, 0, 0, 0, 1, 0, 0.2f, 1, 0, 0, 2, 0, 0.2f, 2, 0});  // 72
+  append<std::uint16_t>(b, {0, 1, 3, 0, 3, 2, 2, 3, 5, 2, 5, 4});                     // 24
+  append<std::uint8_t>(b, {0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0});
+  append<float>(
+      b, {1, 0, 0, 0, 1, 0, 0, 0, 0.5f, 0.5f, 0, 0, 0.5f, 0.5f, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0});
+  append<float>(b, {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1});
+  append<float>(b, {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, -1, 0, 1});
+  return R"({"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0,2]}],
+ "nodes":[{"name":"hip","children":[1]},{"name":"knee","translation":[0,1,0]},
+          {"name":"strip","mesh":0,"skin":0}],
+ "skins":[{"joints":[0,1],"inverseBindMatrices":4}],
+ "meshes":[{"primitives":[{"attributes":{"POSITION":0,"JOINTS_0":2,"WEIGHTS_0":3},"indices":1}]}],
+ "accessors":[
+  {"bufferView":0,"componentType":5126,"count":6,"type":"VEC3","min":[0,0,0],"max":[0.2,2,0]},
+  {"bufferView":1,"componentType":5123,"count":12,"type":"SCALAR"},
+  {"bufferView":2,"componentType":5121,"count":6,"type":"VEC4"},
+  {"bufferView":3,"componentType":5126,"count":6,"type":"VEC4"},
+  {"bufferView":4,"componentType":5126,"count":2,"type":"MAT4"}],
+ "bufferViews":[{"buffer":0,"byteOffset":0,"byteLength":72},{"buffer":0,"byteOffset":72,"byteLength":24},
+  {"buffer":0,"byteOffset":96,"byteLength":24},{"buffer":0,"byteOffset":120,"byteLength":96},
+  {"buffer":0,"byteOffset":216,"byteLength":128}],
+ "buffers":[{"byteLength":344,"uri":"data:application/octet-stream;base64,)" +
+         base64(b) + R"("}]})";
+}
+
+}  // namespace
+
+TEST(MeshIo, ReadsARiggedGltfCharacter) {
+  test::TempDir dir;
+  write_text(dir.path() / "strip.gltf", skinned_strip_gltf());
+  const auto c = surface::read_character(dir.path() / "strip.gltf");
+  ASSERT_EQ(c.mesh.vertex_count(), 6);
+  ASSERT_EQ(c.mesh.face_count(), 4);
+  ASSERT_EQ(c.skeleton.size(), 2);
+  EXPECT_EQ(c.skeleton.joint(0).name, "hip");
+  EXPECT_EQ(c.skeleton.joint(1).name, "knee");
+  EXPECT_LT((c.skeleton.joint(1).offset - Eigen::Vector3d(0, 1, 0)).norm(), 1e-6);
+  ASSERT_TRUE(c.has_skin());
+  surface::validate_weights(c.weights, 6, 2, 1e-6);
+  for (int i = 0; i < 6; ++i) {
+    const double y = c.mesh.V(i, 1);
+    if (std::abs(y - 1) < 1e-6) {
+      EXPECT_NEAR(c.weights.coeff(i, 1), 0.5, 1e-6);
+    }
+    if (y > 1.5) {
+      EXPECT_NEAR(c.weights.coeff(i, 1), 1.0, 1e-6);
+    }
+    if (y < 0.5) {
+      EXPECT_NEAR(c.weights.coeff(i, 0), 1.0, 1e-6);
+    }
+  }
+}

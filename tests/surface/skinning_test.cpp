@@ -1,5 +1,7 @@
 #include "core/surface/skinning.hpp"
 
+#include "core/surface/heat_weights.hpp"
+
 #include "sim/performer/performer.hpp"
 
 #include <gtest/gtest.h>
@@ -194,6 +196,37 @@ TEST(Skinning, PerformerFollowsItsMotion) {
         const double r = (p.mesh.V.row(i) - rest.row(head)).norm();
         ASSERT_NEAR((V.row(i) - P.row(head)).norm(), r, 1e-9);
       }
+    }
+  }
+}
+
+TEST(HeatWeights, FollowTheNearestBoneAndBlendAtTheJoint) {
+  const auto c = make_cylinder();
+  const auto W = surface::heat_weights(c.mesh, c.skeleton);
+  surface::validate_weights(W, c.mesh.vertex_count(), c.skeleton.size(), 1e-9);
+  for (int i = 0; i < c.mesh.vertex_count(); ++i) {
+    const double x = c.mesh.V(i, 0);
+    if (x < 0.5) {
+      EXPECT_GT(W.coeff(i, 0), 0.95) << x;
+    }
+    if (x > 1.5) {
+      EXPECT_GT(W.coeff(i, 1), 0.95) << x;
+    }
+    if (std::abs(x - 1.0) < 1e-9) {
+      EXPECT_GT(W.coeff(i, 0), 0.2);
+      EXPECT_GT(W.coeff(i, 1), 0.2);
+    }
+  }
+  // And they skin: a bent elbow keeps the upper part rigid.
+  surface::Skinner skinner(c.skeleton, c.mesh.V, W);
+  std::vector<double> frame(static_cast<std::size_t>(c.skeleton.channel_count()), 0.0);
+  frame[c.skeleton.joint(1).first_channel] = 60;
+  skinner.pose_from_frame(frame);
+  Eigen::MatrixXd V;
+  skinner.skin(V);
+  for (int i = 0; i < c.mesh.vertex_count(); ++i) {
+    if (c.mesh.V(i, 0) < 0.3) {
+      ASSERT_LT((V.row(i) - c.mesh.V.row(i)).norm(), 0.01);
     }
   }
 }

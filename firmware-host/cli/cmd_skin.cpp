@@ -1,0 +1,145 @@
+// toonstage skin CHARACTER MOTION.bvh -o OUTDIR: a mesh sequence from a skeletal clip (Fig. 4).
+//   CHARACTER: the word `performer` (the built-in procedural performer, see sim/performer) or a
+//              rigged file read through Assimp (glTF 2.0 .gltf/.glb, FBX, ...) with a skin.
+//   The clip is retargeted onto the character by joint name (rest-direction corrected, root
+//   translation scaled), optionally stretched (--stretch: the paper's §3 cartoon filter +
+//   skeletal Laplacian, whose bone stretch the skin follows), then skinned (DQS or LBS) and
+//   written as OUTDIR/frame_NNNNNN.ply (or .obj).
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include "core/common/error.hpp"
+#include "core/motion/bvh.hpp"
+#include "core/stretch/stretch_clip.hpp"
+#include "core/surface/cage.hpp"
+#include "core/surface/mesh_io.hpp"
+#include "core/surface/retarget.hpp"
+#include "core/surface/skinning.hpp"
+#include "firmware-host/cli/command.hpp"
+#include "sim/performer/performer.hpp"
+
+namespace fs = std::filesystem;
+namespace su = toonstage::surface;
+
+namespace {
+
+struct Options {
+  std::string character, motion, output, write_rest, write_cage;
+  std::string method = "dqs";
+  std::string format = "ply";
+  bool stretch = false, no_volume = false;
+  double sigma = 0.05, amplitude = 1.0, scale = 0.0;
+  int vertices = 6000, start = 0, frames = -1, every = 1;
+};
+
+int run(const Options& o) {
+  su::Character ch;
+  if (o.character == "performer") {
+    toonstage::sim::PerformerOptions po;
+    po.target_vertices = o.vertices;
+    auto p = toonstage::sim::make_performer(po);
+    ch.mesh = std::move(p.mesh);
+    ch.skeleton = std::move(p.skeleton);
+    ch.weights = std::move(p.weights);
+  } else {
+    ch = su::read_character(o.character);
+    if (!ch.has_skin()) {
+      throw toonstage::Error(o.character +
+                             ": no skin weights in the file (a rigged glTF/FBX is "
+                             "needed, or use `performer`)");
+    }
+  }
+  if (!o.write_rest.empty()) su::write_mesh(o.write_rest, ch.mesh);
+  if (!o.write_cage.empty())
+    su::write_mesh(o.write_cage, su::make_humanoid_cage(ch.mesh, ch.skeleton));
+  const auto source = toonstage::motion::read_bvh(o.motion);
+  su::RetargetOptions ro;
+  ro.translation_scale = o.scale;
+  su::RetargetReport rr;
+  auto clip = su::retarget(source, ch.skeleton, ro, &rr);
+  std::printf("character   %s: %d vertices, %d faces, %d joints\n", o.character.c_str(),
+              ch.mesh.vertex_count(), ch.mesh.face_count(), ch.skeleton.size());
+  std::printf("motion      %s: %d frames at %.4g Hz, %d joints matched by name, scale %.5g\n",
+              o.motion.c_str(), source.frame_count(), source.rate(), rr.matched_joints,
+              rr.translation_scale);
+  toonstage::stretch::StretchResult stretched;
+  toonstage::motion::MotionClip filtered;
+  if (o.stretch) {
+    toonstage::stretch::StretchParams sp;
+    sp.filter.sigma_s = o.sigma;
+    sp.filter.amplitude = o.amplitude;
+    stretched = toonstage::stretch::stretch_clip(clip, sp, &filtered);
+    std::printf("stretch     sigma %.3g s, amplitude %.3g: bone ratio %.3f..%.3f\n", o.sigma,
+                o.amplitude, stretched.stats.bone_ratio_min, stretched.stats.bone_ratio_max);
+  }
+  su::SkinningOptions so;
+  so.method = o.method == "lbs" ? su::SkinningMethod::kLinear : su::SkinningMethod::kDualQuaternion;
+  so.preserve_volume = !o.no_volume;
+  su::Skinner skinner(ch.skeleton, ch.mesh.V, ch.weights, so);
+  su::MeshSequenceWriter writer(o.output, "." + o.format);
+  su::TriMesh frame = ch.mesh;
+  const int end = o.frames < 0 ? clip.frame_count()
+                               : std::min(clip.frame_count(), o.start + o.frames * o.every);
+  double skin_seconds = 0;
+  for (int t = std::max(0, o.start); t < end; t += o.every) {
+    const auto t0 = std::chrono::steady_clock::now();
+    if (o.stretch) {
+      skinner.pose_from_stretched(filtered.frame(t),
+                                  stretched.stretched[static_cast<std::size_t>(t)]);
+    } else {
+      skinner.pose_from_frame(clip.frame(t));
+    }
+    skinner.skin(frame.V);
+    skin_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    frame.N = su::vertex_normals(frame.V, frame.F);
+    writer.write(frame);
+  }
+  std::printf("wrote       %d frames to %s (%s, %s)\n", writer.frames_written(), o.output.c_str(),
+              o.format.c_str(), o.method.c_str());
+  if (writer.frames_written() > 0) {
+    std::printf("skinning    %.1f us per frame\n", 1e6 * skin_seconds / writer.frames_written());
+  }
+  return 0;
+}
+
+toonstage::cli::CommandRegistrar reg(
+    "skin", "Skin a character (or the built-in performer) from a BVH clip into a mesh sequence",
+    [](CLI::App& sub) -> toonstage::cli::Runner {
+      auto o = std::make_shared<Options>();
+      sub.add_option("CHARACTER", o->character,
+                     "`performer` (built-in procedural performer) or a rigged glTF/FBX file")
+          ->required();
+      sub.add_option("MOTION", o->motion, "BVH clip, retargeted by joint name")
+          ->required()
+          ->check(CLI::ExistingFile);
+      sub.add_option("-o,--output", o->output, "output folder for frame_NNNNNN.ply|obj")
+          ->required();
+      sub.add_option("--method", o->method, "dqs (dual quaternion) or lbs (linear blend)")
+          ->check(CLI::IsMember({"dqs", "lbs"}));
+      sub.add_option("--format", o->format, "ply or obj")->check(CLI::IsMember({"ply", "obj"}));
+      sub.add_flag("--stretch", o->stretch,
+                   "cartoon-filter and stretch the skeleton first (paper §3)");
+      sub.add_option("--sigma", o->sigma, "stretch: LoG sigma in seconds")
+          ->check(CLI::Range(0.001, 2.0));
+      sub.add_option("--amplitude", o->amplitude, "stretch: LoG amplitude")
+          ->check(CLI::Range(-10.0, 10.0));
+      sub.add_flag("--no-volume", o->no_volume, "stretched bones do not squash across");
+      sub.add_option("--vertices", o->vertices, "performer: vertex budget")
+          ->check(CLI::Range(800, 80000));
+      sub.add_option("--scale", o->scale,
+                     "BVH units -> character units (default: from the rest poses)");
+      sub.add_option("--start", o->start, "first frame")->check(CLI::NonNegativeNumber);
+      sub.add_option("--frames", o->frames, "number of frames to write (default: all)");
+      sub.add_option("--write-rest", o->write_rest,
+                     "also write the bind-pose mesh (for cage-filter --bind)");
+      sub.add_option("--write-cage", o->write_cage,
+                     "also write the fitted humanoid cage of the bind pose");
+      sub.add_option("--every", o->every, "write every Nth frame")->check(CLI::PositiveNumber);
+      return [o] { return run(*o); };
+    });
+
+}  // namespace

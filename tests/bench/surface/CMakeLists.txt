@@ -1,0 +1,3 @@
+toonstage_benchmark(toonstage_surface_bench
+  SOURCES surface_bench.cpp
+  DEPS toonstage_core_surface toonstage_sim_performer)
