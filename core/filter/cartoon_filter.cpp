@@ -29,14 +29,21 @@ void validate(const CartoonFilterParams& p, double rate_hz) {
   if (p.live_lookahead_frames < 0 || p.live_lookahead_frames > 2) {
     bad("live_lookahead_frames must be 0, 1 or 2");
   }
-  if (p.live_fit_frames < 2 || p.live_fit_frames > 1000)
-    bad("live_fit_frames must be in [2, 1000]");
+  if (p.live_fit_frames != 0 && (p.live_fit_frames < 2 || p.live_fit_frames > 1000)) {
+    bad("live_fit_frames must be 0 (auto) or in [2, 1000]");
+  }
   if (p.live_fit_degree < 1 || p.live_fit_degree > 2) bad("live_fit_degree must be 1 or 2");
 }
 
 int kernel_radius(const CartoonFilterParams& p, double rate_hz) {
   validate(p, rate_hz);
   return std::max(1, static_cast<int>(std::ceil(p.support_sigmas * p.sigma_s * rate_hz - 1e-9)));
+}
+
+int live_fit_frames(const CartoonFilterParams& p, double rate_hz) {
+  validate(p, rate_hz);
+  if (p.live_fit_frames > 0) return p.live_fit_frames;
+  return std::clamp(static_cast<int>(std::lround(p.sigma_s * rate_hz)), 3, 1000);
 }
 
 int lookahead_frames(const CartoonFilterParams& p, double rate_hz) {
@@ -261,7 +268,9 @@ Eigen::MatrixXd cartoon_filter(const Eigen::MatrixXd& samples, double rate_hz,
   if (frames == 0) return out;
   auto row = [&](std::int64_t i) { return in.data() + i * channels; };
   Work work;
-  FrameFilter<decltype(row)> f(channels, radius, look, params, kernel, work);
+  CartoonFilterParams resolved = params;
+  resolved.live_fit_frames = live_fit_frames(params, rate_hz);
+  FrameFilter<decltype(row)> f(channels, radius, look, resolved, kernel, work);
   for (std::int64_t t = 0; t < frames; ++t) {
     const std::int64_t known_end = std::min<std::int64_t>(t + look, frames - 1);
     f.run(t, known_end, row, out.data() + t * channels);
@@ -281,7 +290,9 @@ void StreamingCartoonFilter::configure() {
   lookahead_ = filter::lookahead_frames(params_, rate_hz_);
   kernel_ = log_kernel(params_, rate_hz_);
   work_ = std::make_shared<Work>();
-  const std::int64_t needed = 2 * radius_ + params_.live_fit_frames + 4;
+  resolved_ = params_;
+  resolved_.live_fit_frames = filter::live_fit_frames(params_, rate_hz_);
+  const std::int64_t needed = 2 * radius_ + resolved_.live_fit_frames + 4;
   if (needed > capacity_) {
     // Grow the ring, keeping the frames it holds.
     std::vector<double> grown(static_cast<std::size_t>(needed * channels_));
@@ -303,7 +314,7 @@ const double* StreamingCartoonFilter::row(std::int64_t i) const {
 void StreamingCartoonFilter::emit(std::int64_t t, std::int64_t known_end, bool,
                                   std::span<double> out) {
   auto rowfn = [this](std::int64_t i) { return row(i); };
-  FrameFilter<decltype(rowfn)> f(channels_, radius_, lookahead_, params_, kernel_,
+  FrameFilter<decltype(rowfn)> f(channels_, radius_, lookahead_, resolved_, kernel_,
                                  *static_cast<Work*>(work_.get()));
   f.run(t, known_end, rowfn, out.data());
 }

@@ -44,8 +44,11 @@ struct CartoonFilterParams {
   double support_sigmas = 3.0;  // kernel truncated at ±support_sigmas·σ, in [1, 8]
   FilterMode mode = FilterMode::kReview;
   int live_lookahead_frames = 2;  // kLive only, 0..2
-  int live_fit_frames = 8;        // kLive only: samples in the predictive fit, ≥ 2
-  int live_fit_degree = 2;        // kLive only: 1 = line, 2 = parabola
+  // kLive only: samples in the predictive fit (≥ 2), 0 = one σ's worth (at least 3), and the
+  // fit's degree (1 = line, 2 = parabola). The defaults did best overall on the real clips
+  // (docs/performance.md, "Filter modes").
+  int live_fit_frames = 0;
+  int live_fit_degree = 1;
 };
 
 // Throws std::invalid_argument naming the bad field (also for a non-positive rate).
@@ -53,6 +56,8 @@ void validate(const CartoonFilterParams& params, double rate_hz);
 
 // Half-width L of the centred kernel in frames: ceil(support_sigmas·σ·rate).
 int kernel_radius(const CartoonFilterParams& params, double rate_hz);
+// Samples of the live predictive fit (resolves live_fit_frames = 0).
+int live_fit_frames(const CartoonFilterParams& params, double rate_hz);
 // Frames of future input needed before a frame is emitted (L in review, ≤ 2 in live mode).
 int lookahead_frames(const CartoonFilterParams& params, double rate_hz);
 
@@ -105,6 +110,7 @@ class StreamingCartoonFilter {
   double rate_hz_;
   CartoonFilterParams params_;
   CartoonFilterParams pending_;
+  CartoonFilterParams resolved_;  // params_ with live_fit_frames resolved
   bool has_pending_ = false;
   int radius_ = 0;
   int lookahead_ = 0;

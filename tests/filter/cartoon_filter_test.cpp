@@ -251,6 +251,8 @@ TEST(StreamingCartoonFilter, LiveModeIsPredictionThenTheCentredKernel) {
   // extend the signal with it and apply the centred kernel.
   const Eigen::MatrixXd in = random_walk(120, 1, 42);
   auto p = params(0.05, 1.3, FilterMode::kLive);
+  p.live_fit_degree = 2;
+  p.live_fit_frames = 8;
   const Eigen::MatrixXd live = cartoon_filter(in, 120.0, p);
   const auto k = log_kernel(p, 120.0);
   const int L = static_cast<int>(k.size() / 2);
