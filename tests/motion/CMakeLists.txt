@@ -4,6 +4,6 @@ toonstage_test(toonstage_motion_tests
   LABELS unit)
 # The same readers on the real third-party files of ../shared/data (skipped when absent).
 toonstage_test(toonstage_motion_data_tests
-  SOURCES bvh_data_test.cpp c3d_data_test.cpp marker_set_data_test.cpp
-  DEPS toonstage_core_motion
+  SOURCES bvh_data_test.cpp c3d_data_test.cpp marker_set_data_test.cpp bvh_assimp_test.cpp
+  DEPS toonstage_core_motion assimp::assimp
   LABELS data)
