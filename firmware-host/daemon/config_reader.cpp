@@ -78,7 +78,8 @@ bool ConfigSection::has(const std::string& key) const {
 std::size_t ConfigSection::line_of(const std::string& key) const {
   if (node_.IsMap()) {
     for (const auto& kv : node_) {
-      if (kv.first.as<std::string>() == key) return mark_line(kv.first, line_);
+      // Non-scalar keys ("{a: 1}: x") are refused by finish(); as<string> would throw here.
+      if (kv.first.IsScalar() && kv.first.Scalar() == key) return mark_line(kv.first, line_);
     }
   }
   return line_;
@@ -239,7 +240,11 @@ std::vector<ConfigSection> ConfigSection::list(const std::string& key, std::size
 void ConfigSection::finish() const {
   if (!node_.IsMap()) return;
   for (const auto& kv : node_) {
-    const std::string k = kv.first.as<std::string>();
+    if (!kv.first.IsScalar()) {  // a complex key: as<string> throws YAML::BadConversion
+      throw ConfigError(file_, mark_line(kv.first, line_), dotted("?"),
+                        "keys must be plain names, not " + std::string(kind_name(kv.first)));
+    }
+    const std::string k = kv.first.Scalar();
     if (!read_.count(k)) {
       throw ConfigError(file_, mark_line(kv.first, line_), dotted(k), "unknown key");
     }

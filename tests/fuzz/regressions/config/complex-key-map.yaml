@@ -1,0 +1,2 @@
+stage:
+  {name: x}: {name: two}
