@@ -1,5 +1,6 @@
 #include "drivers/common/device.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace toonstage::drivers {
@@ -21,9 +22,11 @@ void HealthTracker::on_frame(stage::Nanos host_ns) {
   if (prev > 0 && host_ns >= prev) {
     // EWMA of the arrival interval (~32-frame memory), not of 1/interval: bursty arrivals would
     // bias a mean of instantaneous rates high. fps_ holds the mean interval in ns.
+    // The first 32 intervals are a plain running mean, so a short start does not linger.
     const double dt = static_cast<double>(host_ns - prev);
     const double old = fps_.load();
-    fps_.store(old == 0.0 ? dt : old + (dt - old) / 32.0);
+    const double n = static_cast<double>(std::min<std::uint64_t>(intervals_++ + 1, 32));
+    fps_.store(old + (dt - old) / n);
   }
 }
 
@@ -47,6 +50,7 @@ void HealthTracker::reset() {
   frames_ = drops_ = duplicates_ = late_ = errors_ = reconnects_ = 0;
   last_frame_ns_ = 0;
   fps_ = 0.0;
+  intervals_ = 0;
   std::lock_guard lock(mutex_);
   last_error_.clear();
   counters_.clear();

@@ -64,6 +64,7 @@ class HealthTracker {
       reconnects_{0};
   std::atomic<stage::Nanos> last_frame_ns_{0};
   std::atomic<double> fps_{0.0};  // smoothed arrival interval, ns
+  std::atomic<std::uint64_t> intervals_{0};
   mutable std::mutex mutex_;
   std::string last_error_;
   std::map<std::string, std::uint64_t> counters_;
