@@ -255,6 +255,9 @@ DaemonConfig parse_config(const std::string& text, const std::string& file,
       static_cast<std::uint32_t>(pf.integer("seed", c.performer.seed, 0, 0xffffffffLL));
   c.performer.subdivisions =
       static_cast<int>(pf.integer("subdivisions", c.performer.subdivisions, 0, 3));
+  c.performer.step_m = pf.number("step_m", c.performer.step_m, -10.0, 10.0);
+  c.performer.step_interval_s =
+      pf.number("step_interval_s", c.performer.step_interval_s, 0.01, 60.0);
 
   auto& pl = s.at("pipeline");
   c.pipeline.queue_depth =

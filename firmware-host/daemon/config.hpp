@@ -83,6 +83,11 @@ struct PerformerConfig {
   double seconds = 30.0;  // length of the procedural clip before it loops
   std::uint32_t seed = 1;
   int subdivisions = 1;
+  // Latency test event: every step_interval_s of capture time the root toggles between its
+  // motion and the motion shifted by step_m along x (0 = off). Edges at frames
+  // k*round(interval*rate).
+  double step_m = 0.0;
+  double step_interval_s = 0.5;
 };
 
 struct PipelineConfig {

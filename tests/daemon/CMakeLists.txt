@@ -2,3 +2,7 @@ toonstage_test(toonstage_daemon_tests
   SOURCES config_test.cpp queue_stats_test.cpp auth_test.cpp recorder_test.cpp
   DEPS toonstage_host
   LABELS unit)
+toonstage_test(toonstage_monitor_tests
+  SOURCES monitor_test.cpp
+  DEPS toonstage_host PkgConfig::HTTPLIB PkgConfig::LIBLO
+  LABELS network)

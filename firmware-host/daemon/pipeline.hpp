@@ -1,0 +1,145 @@
+#pragma once
+// The live rolling-window pipeline. One thread per stage, bounded drop-oldest queues between
+// them (nothing blocks a driver or an upstream stage):
+//
+//   source ─► solve (synchronise + markers→skeleton) ─► filter (rolling-window LoG, lookahead L)
+//     ─► stretch (skeletal Laplacian) ─┬─► pose output: SSE, OSC, recorder (every frame)
+//                                      └─► surface (skin + cage) ─► render (toon + JPEG)
+//                                             ─► toon output: MJPEG, recorder (render.fps)
+//
+// The render branch takes one frame per 1/render.fps of capture time, so the toon view runs at
+// the monitor rate while poses run at the marker rate. Every frame carries its stage::Stamps
+// (CLOCK_MONOTONIC); per-stage times, capture→sent and the latency added beyond L are kept in
+// LatencyStats and exported by status()/metrics().
+//
+// Live parameters are read from the ParamsStore at a frame boundary by each stage (a version
+// counter makes the check one atomic load per frame).
+#include <nlohmann/json.hpp>
+
+#include <Eigen/Core>
+
+#include <atomic>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "core/common/error.hpp"
+#include "core/motion/skeleton.hpp"
+#include "core/stage/frames.hpp"
+#include "firmware-host/daemon/bounded_queue.hpp"
+#include "firmware-host/daemon/config.hpp"
+#include "firmware-host/daemon/latency_stats.hpp"
+#include "firmware-host/daemon/recorder.hpp"
+
+namespace toonstage::host {
+
+class MonitorServer;
+class OscSender;
+
+// The live parameters shared by the API, SIGHUP and the pipeline stages.
+class ParamsStore {
+ public:
+  explicit ParamsStore(LiveParams p = {}) : params_(std::move(p)) {}
+  LiveParams get() const {
+    std::lock_guard lock(mutex_);
+    return params_;
+  }
+  std::uint64_t version() const { return version_.load(std::memory_order_acquire); }
+  bool apply(const nlohmann::json& patch, std::string* error);
+  void replace(const LiveParams& p);
+
+ private:
+  mutable std::mutex mutex_;
+  LiveParams params_;
+  std::atomic<std::uint64_t> version_{0};
+};
+
+struct PipelineFrame;
+struct RenderJob;
+using FramePtr = std::shared_ptr<PipelineFrame>;
+using RenderPtr = std::shared_ptr<RenderJob>;
+
+struct PipelineOptions {
+  bool realtime = true;          // false: the source runs as fast as the pipeline takes frames
+  std::int64_t max_frames = -1;  // the source stops after this many frames (harness)
+  bool render = true;            // false: no render branch (pose-only harness)
+};
+
+struct DeviceStatus {
+  std::string name, kind, backend, state;
+  double fps = 0;
+  std::uint64_t frames = 0, drops = 0, errors = 0;
+};
+
+class Pipeline {
+ public:
+  Pipeline(const DaemonConfig& config, ParamsStore* params, PipelineOptions options = {});
+  ~Pipeline();
+  Pipeline(const Pipeline&) = delete;
+  Pipeline& operator=(const Pipeline&) = delete;
+
+  // Outputs (each optional). Set before start().
+  void set_monitor(MonitorServer* m) { monitor_ = m; }
+  void set_osc(OscSender* o) { osc_ = o; }
+  void set_recorder(Recorder* r) { recorder_ = r; }
+
+  // Builds the performer/skeleton, opens the sources and starts every stage thread.
+  Status start();
+  // Stops the source, then each stage in order (queued frames are dropped). Idempotent.
+  void stop();
+  bool running() const { return running_.load(); }
+  // True once the source has produced its max_frames and every stage has drained.
+  bool finished() const;
+
+  const motion::Skeleton& skeleton() const { return skeleton_; }
+  std::vector<std::string> joint_names() const;  // unique names (end sites as Parent_End)
+  TakeSetup take_setup() const;
+  std::string skeleton_json() const;
+
+  nlohmann::json status() const;
+  std::string metrics() const;  // Prometheus text
+  stage::Nanos last_output_ns() const { return last_output_ns_.load(); }
+  std::uint64_t poses_out() const { return poses_out_.load(); }
+  std::uint64_t toon_frames_out() const { return toon_out_.load(); }
+  // The newest toon frame (JPEG), or null.
+  std::shared_ptr<const std::string> latest_jpeg() const;
+  double lookahead_s() const { return lookahead_s_.load(); }
+  std::uint64_t total_drops() const;
+
+  // Names of the timed stages, in pipeline order.
+  static const std::vector<std::string>& stage_names();
+  LatencySummary stage_summary(const std::string& name) const;
+
+ private:
+  struct Impl;
+  void run_source();
+  void run_solve();
+  void run_filter();
+  void run_stretch();
+  void run_pose_output();
+  void run_surface();
+  void run_render();
+  void run_toon_output();
+  void time_stage(const std::string& name, stage::Nanos t0, stage::Nanos t1);
+
+  DaemonConfig config_;
+  ParamsStore* params_;
+  PipelineOptions options_;
+  MonitorServer* monitor_ = nullptr;
+  OscSender* osc_ = nullptr;
+  Recorder* recorder_ = nullptr;
+  std::unique_ptr<Impl> impl_;
+  motion::Skeleton skeleton_;
+  std::atomic<bool> running_{false};
+  std::atomic<bool> stopping_{false};
+  std::atomic<bool> source_done_{false};
+  std::atomic<stage::Nanos> last_output_ns_{0};
+  std::atomic<std::uint64_t> poses_out_{0}, toon_out_{0};
+  std::atomic<double> lookahead_s_{0};
+  std::vector<std::thread> threads_;
+};
+
+}  // namespace toonstage::host

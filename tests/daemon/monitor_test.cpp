@@ -1,0 +1,246 @@
+// The monitor server over loopback: endpoints, the bearer token, request limits, JSON
+// validation, client bounds and slow clients.
+#include <gtest/gtest.h>
+
+#include <lo/lo.h>
+
+#include <atomic>
+#include <thread>
+
+#include "firmware-host/daemon/config.hpp"
+#include "firmware-host/daemon/monitor_server.hpp"
+#include "firmware-host/daemon/osc_sender.hpp"
+
+#include <httplib.h>  // last: its <resolv.h> macros clash with Eigen
+
+using namespace toonstage;
+using namespace toonstage::host;
+using namespace std::chrono_literals;
+
+namespace {
+
+const std::string kToken = "test-token-0123456789abcdef";
+
+class MonitorTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    MonitorOptions o;
+    o.bind = "127.0.0.1";
+    o.port = 0;
+    o.token = kToken;
+    o.max_clients = 3;
+    o.client_buffer = 2;
+    o.max_request_bytes = 1024;
+    MonitorHandlers h;
+    h.status = [] { return nlohmann::json{{"state", "running"}}; };
+    h.metrics = [] { return std::string("toonstage_up 1\n"); };
+    h.params = [this] {
+      std::lock_guard lock(mutex_);
+      return live_params_document(params_);
+    };
+    h.set_params = [this](const nlohmann::json& patch, std::string* err) {
+      std::lock_guard lock(mutex_);
+      return apply_json(patch, params_, err);
+    };
+    h.start_take = [this](const std::string& name, nlohmann::json* out) {
+      last_take_ = name;
+      *out = {{"take", name}};
+      return Status::ok();
+    };
+    h.stop_take = [](nlohmann::json*) { return Status(Status::Code::kNotFound, "no take"); };
+    h.takes = [] { return nlohmann::json::array(); };
+    h.skeleton_json = [] { return std::string(R"({"names":["a"],"parents":[-1]})"); };
+    server_ = std::make_unique<MonitorServer>(o, h);
+    ASSERT_TRUE(server_->start());
+    ASSERT_GT(server_->port(), 0);
+  }
+  void TearDown() override { server_->stop(); }
+
+  httplib::Client client() {
+    httplib::Client c("127.0.0.1", server_->port());
+    c.set_tcp_nodelay(true);
+    c.set_read_timeout(5, 0);
+    return c;
+  }
+  httplib::Headers auth(const std::string& t = kToken) {
+    return {{"Authorization", "Bearer " + t}};
+  }
+
+  std::unique_ptr<MonitorServer> server_;
+  std::mutex mutex_;
+  LiveParams params_;
+  std::string last_take_;
+};
+
+}  // namespace
+
+TEST_F(MonitorTest, PageStatusMetricsAndParams) {
+  auto c = client();
+  auto r = c.Get("/");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+  EXPECT_NE(r->body.find("/stream.mjpeg"), std::string::npos);
+  EXPECT_NE(r->body.find("EventSource(\"/events\")"), std::string::npos);
+  r = c.Get("/api/status");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(nlohmann::json::parse(r->body)["state"], "running");
+  r = c.Get("/metrics");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->get_header_value("Content-Type").rfind("text/plain; version=0.0.4", 0), 0u);
+  r = c.Get("/api/params");
+  ASSERT_TRUE(r);
+  const auto j = nlohmann::json::parse(r->body);
+  EXPECT_DOUBLE_EQ(j["params"]["filter.sigma_s"].get<double>(), 0.05);
+  EXPECT_EQ(j["schema"].size(), live_param_specs().size());
+  r = c.Get("/nope");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 404);
+  EXPECT_NE(r->body.find("error"), std::string::npos);
+}
+
+TEST_F(MonitorTest, StateChangesNeedTheBearerToken) {
+  auto c = client();
+  const std::string body = R"({"filter.sigma_s": 0.08})";
+  auto r = c.Put("/api/params", body, "application/json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 401);
+  EXPECT_EQ(r->get_header_value("WWW-Authenticate").rfind("Bearer", 0), 0u);
+  r = c.Put("/api/params", auth("wrong-token-0123456789abcdef"), body, "application/json");
+  EXPECT_EQ(r->status, 401);
+  r = c.Post("/api/takes", body, "application/json");
+  EXPECT_EQ(r->status, 401);
+  r = c.Post("/api/takes/stop", "", "application/json");
+  EXPECT_EQ(r->status, 401);
+  r = c.Put("/api/params", auth(), body, "application/json");
+  ASSERT_EQ(r->status, 200) << r->body;
+  EXPECT_DOUBLE_EQ(nlohmann::json::parse(r->body)["params"]["filter.sigma_s"].get<double>(), 0.08);
+  EXPECT_GE(server_->counters().unauthorized, 4u);
+}
+
+TEST_F(MonitorTest, BadBodiesGetClear4xx) {
+  auto c = client();
+  auto r = c.Put("/api/params", auth(), "{}", "text/plain");
+  EXPECT_EQ(r->status, 415);
+  r = c.Put("/api/params", auth(), "{not json", "application/json");
+  EXPECT_EQ(r->status, 400);
+  EXPECT_NE(r->body.find("invalid JSON"), std::string::npos);
+  r = c.Put("/api/params", auth(), "[1,2]", "application/json");
+  EXPECT_EQ(r->status, 400);
+  r = c.Put("/api/params", auth(), R"({"filter.sigma_s": 99})", "application/json");
+  EXPECT_EQ(r->status, 422);
+  EXPECT_NE(r->body.find("filter.sigma_s"), std::string::npos);
+  r = c.Put("/api/params", auth(), R"({"bogus": 1})", "application/json");
+  EXPECT_EQ(r->status, 422);
+  r = c.Put("/api/params", auth(), std::string(4096, ' ') + "{}", "application/json");
+  EXPECT_EQ(r->status, 413);
+  r = c.Post("/api/takes/stop", auth(), "", "application/json");
+  EXPECT_EQ(r->status, 404);
+}
+
+TEST_F(MonitorTest, TakeNamesCannotTraverse) {
+  auto c = client();
+  for (const char* bad : {R"({"name":"../etc"})", R"({"name":"a/b"})", R"({"name":".x"})",
+                          R"({"name":5})", R"({"nome":"a"})"}) {
+    auto r = c.Post("/api/takes", auth(), bad, "application/json");
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 422) << bad;
+  }
+  EXPECT_TRUE(last_take_.empty());
+  auto r = c.Post("/api/takes", auth(), R"({"name":"take_1"})", "application/json");
+  EXPECT_EQ(r->status, 201);
+  EXPECT_EQ(last_take_, "take_1");
+}
+
+TEST_F(MonitorTest, MjpegAndEventsStream) {
+  std::atomic<bool> stop{false};
+  std::thread pub([&] {
+    while (!stop) {
+      server_->publish_jpeg(std::string(1000, 'J'));
+      server_->publish_event("pose", R"({"frame":1})");
+      std::this_thread::sleep_for(5ms);
+    }
+  });
+  std::string mjpeg, events;
+  {
+    auto c = client();
+    c.Get("/stream.mjpeg", [&](const char* d, size_t n) {
+      mjpeg.append(d, n);
+      return mjpeg.size() < 5000;
+    });
+    c.Get("/events", [&](const char* d, size_t n) {
+      events.append(d, n);
+      return events.find("event: pose") == std::string::npos;
+    });
+  }
+  stop = true;
+  pub.join();
+  EXPECT_NE(mjpeg.find("--toonframe\r\nContent-Type: image/jpeg\r\nContent-Length: 1000"),
+            std::string::npos);
+  EXPECT_NE(events.find("event: skeleton\ndata: {\"names\":[\"a\"]"), std::string::npos);
+  EXPECT_NE(events.find("event: pose\ndata: {\"frame\":1}"), std::string::npos);
+}
+
+TEST_F(MonitorTest, StreamingClientsAreBoundedAndSlowOnesNeverBlockPublish) {
+  // Three clients that connect and never read (the limit is 3); a fourth gets 503.
+  std::vector<std::thread> idle;
+  std::atomic<bool> release{false};
+  for (int i = 0; i < 3; ++i) {
+    idle.emplace_back([&] {
+      auto c = client();
+      c.Get("/stream.mjpeg", [&](const char*, size_t) {
+        while (!release) std::this_thread::sleep_for(5ms);  // a stalled reader
+        return false;
+      });
+    });
+  }
+  for (int i = 0; i < 200 && server_->counters().mjpeg_clients < 3; ++i)
+    std::this_thread::sleep_for(10ms);
+  ASSERT_EQ(server_->counters().mjpeg_clients, 3u);
+  auto c = client();
+  auto r = c.Get("/events");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 503);
+  // Publishing big frames to stalled clients stays fast: their own buffers drop the oldest.
+  const std::string frame(200 * 1024, 'x');
+  const auto t0 = std::chrono::steady_clock::now();
+  for (int i = 0; i < 300; ++i) server_->publish_jpeg(frame);
+  const auto dt = std::chrono::steady_clock::now() - t0;
+  EXPECT_LT(dt, 2s);  // 60 MB into sockets nobody reads would block for good
+  EXPECT_GT(server_->counters().client_drops, 0u);
+  release = true;
+  for (auto& t : idle) t.join();
+}
+
+TEST(OscSender, BundleArrivesAtALibloServer) {
+  std::atomic<int> frames{0}, positions{0};
+  lo_server_thread st = lo_server_thread_new_with_proto(nullptr, LO_UDP, nullptr);
+  ASSERT_NE(st, nullptr);
+  const int port = lo_server_thread_get_port(st);
+  lo_server_thread_add_method(
+      st, "/t/frame", "hhd",
+      [](const char*, const char*, lo_arg** argv, int, lo_message, void* user) {
+        if (argv[0]->h == 42) static_cast<std::atomic<int>*>(user)->fetch_add(1);
+        return 0;
+      },
+      &frames);
+  lo_server_thread_add_method(
+      st, "/t/joint/Hips/position", "fff",
+      [](const char*, const char*, lo_arg** argv, int, lo_message, void* user) {
+        if (argv[1]->f == 2.0f) static_cast<std::atomic<int>*>(user)->fetch_add(1);
+        return 0;
+      },
+      &positions);
+  lo_server_thread_start(st);
+  OscSender osc;
+  ASSERT_TRUE(osc.open("127.0.0.1", port, "/t", {"Hips", "Spine"}));
+  Eigen::MatrixX3d P(2, 3);
+  P << 1, 2, 3, 4, 5, 6;
+  OscPose pose;
+  pose.frame = 42;
+  pose.positions = &P;
+  for (int i = 0; i < 3; ++i) EXPECT_TRUE(osc.send(pose));
+  for (int i = 0; i < 200 && frames < 3; ++i) std::this_thread::sleep_for(5ms);
+  lo_server_thread_free(st);
+  EXPECT_EQ(frames.load(), 3);
+  EXPECT_EQ(positions.load(), 3);
+}

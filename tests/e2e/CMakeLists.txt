@@ -1,0 +1,11 @@
+# End-to-end tests: the real toonstaged and toonstage binaries with real peers.
+toonstage_test(toonstage_e2e_tests
+  SOURCES e2e_test.cpp
+  DEPS toonstage_core_motion nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs
+       opencv_imgproc PkgConfig::HTTPLIB
+  LABELS sim network browser
+  TIMEOUT 120)
+add_dependencies(toonstage_e2e_tests toonstaged toonstage)
+target_compile_definitions(toonstage_e2e_tests PRIVATE
+  TOONSTAGED_BIN="$<TARGET_FILE:toonstaged>"
+  TOONSTAGE_BIN="$<TARGET_FILE:toonstage>")

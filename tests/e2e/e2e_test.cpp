@@ -1,0 +1,329 @@
+// End-to-end: the real daemon on the simulated stage, with real peers (headless Chromium,
+// oscdump, systemd-analyze) and the recorder's crash paths.
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include <regex>
+
+#include "core/motion/bvh.hpp"
+#include "tests/e2e/daemon_process.hpp"
+#include "tests/support/test_data.hpp"
+
+#include <httplib.h>  // last: its <resolv.h> macros clash with Eigen
+
+using namespace toonstage;
+using namespace toonstage::e2e;
+using namespace std::chrono_literals;
+namespace fs = std::filesystem;
+
+namespace {
+
+struct StageOptions {
+  int osc_port = 0;  // 0: OSC off
+  int render_width = 640, render_height = 360;
+  std::string extra;  // appended YAML (top-level sections not used above)
+};
+
+std::string stage_yaml(const StageOptions& o) {
+  std::ostringstream y;
+  y << "stage: {name: e2e}\n"
+    << "markers: {backend: hub-emulator, rate_hz: 120}\n"
+    << "cameras:\n";
+  for (int i = 0; i < 4; ++i)
+    y << "  - {name: cam" << i << ", backend: sim, width: 640, height: 480, fps: 30}\n";
+  y << "sync: {backend: sim, rate_hz: 30}\n"
+    << "render: {width: " << o.render_width << ", height: " << o.render_height << ", fps: 30}\n"
+    << "monitor: {bind: 127.0.0.1, port: 0}\n";
+  if (o.osc_port > 0) y << "osc: {enabled: true, host: 127.0.0.1, port: " << o.osc_port << "}\n";
+  y << o.extra;
+  return y.str();
+}
+
+class Daemon {
+ public:
+  explicit Daemon(const StageOptions& o, std::vector<std::string> extra_args = {}) {
+    const fs::path cfg = dir_.path() / "stage.yaml";
+    std::ofstream(cfg) << stage_yaml(o);
+    std::vector<std::string> argv{TOONSTAGED_BIN,
+                                  "--config",
+                                  cfg.string(),
+                                  "--state-dir",
+                                  state().string(),
+                                  "--port-file",
+                                  (dir_.path() / "port").string(),
+                                  "--allow-root"};
+    argv.insert(argv.end(), extra_args.begin(), extra_args.end());
+    child_ = std::make_unique<Child>(argv, dir_.path() / "daemon.log");
+  }
+  // Waits for the monitor port; false if the daemon died first.
+  bool ready() {
+    const std::string p = wait_for_file(dir_.path() / "port", 20s);
+    if (p.empty()) return false;
+    port_ = std::stoi(p);
+    return true;
+  }
+  int port() const { return port_; }
+  std::string url() const { return "http://127.0.0.1:" + std::to_string(port_); }
+  fs::path state() const { return dir_.path() / "state"; }
+  fs::path dir() const { return dir_.path(); }
+  Child& child() { return *child_; }
+  std::string token() const {
+    std::string t = slurp(state() / "token");
+    while (!t.empty() && t.back() == '\n') t.pop_back();
+    return t;
+  }
+  httplib::Client client() const {
+    httplib::Client c("127.0.0.1", port_);
+    c.set_tcp_nodelay(true);
+    c.set_read_timeout(10, 0);
+    return c;
+  }
+  nlohmann::json get_json(const std::string& path) const {
+    auto c = client();
+    auto r = c.Get(path.c_str());
+    if (!r || r->status != 200) return nullptr;
+    return nlohmann::json::parse(r->body, nullptr, false);
+  }
+  // Waits until at least `n` poses went out.
+  bool wait_poses(std::uint64_t n, std::chrono::seconds t = 20s) const {
+    const auto end = std::chrono::steady_clock::now() + t;
+    while (std::chrono::steady_clock::now() < end) {
+      auto s = get_json("/api/status");
+      if (s.is_object() && s.value("poses_out", 0ull) >= n) return true;
+      std::this_thread::sleep_for(50ms);
+    }
+    return false;
+  }
+
+ private:
+  test::TempDir dir_{"toonstage-e2e"};
+  std::unique_ptr<Child> child_;
+  int port_ = 0;
+};
+
+// Headless Chromium screenshot of `url`; the decoded image (empty on failure).
+cv::Mat screenshot(const std::string& url, const fs::path& out) {
+  test::TempDir profile("chromium-profile");
+  const std::string cmd =
+      "chromium --headless --no-sandbox --disable-gpu "
+      "--disable-background-networking --no-first-run --hide-scrollbars "
+      "--user-data-dir=" +
+      profile.path().string() +
+      " --window-size=1400,900 --timeout=4000 --screenshot=" + out.string() + " " + url +
+      " >/dev/null 2>&1";
+  if (std::system(cmd.c_str()) != 0) return {};
+  return cv::imread(out.string(), cv::IMREAD_COLOR);
+}
+
+bool have(const char* tool) {
+  return std::system((std::string("command -v ") + tool + " >/dev/null 2>&1").c_str()) == 0;
+}
+
+}  // namespace
+
+TEST(E2E, BrowserShowsToonFigureAndTheSkeletonAdvances) {
+  if (!have("chromium")) GTEST_SKIP() << "chromium is not installed";
+  Daemon d({});
+  ASSERT_TRUE(d.ready()) << d.child().log();
+  ASSERT_TRUE(d.wait_poses(60)) << d.child().log();
+  const cv::Mat a = screenshot(d.url() + "/", d.dir() / "a.png");
+  std::this_thread::sleep_for(400ms);
+  const cv::Mat b = screenshot(d.url() + "/", d.dir() / "b.png");
+  ASSERT_FALSE(a.empty());
+  ASSERT_FALSE(b.empty());
+  // The toon view (left part of the page): white background, the figure in the toon map's blues
+  // with black outlines. Count strongly blue pixels and near-black ones inside the white frame.
+  auto count = [](const cv::Mat& img, cv::Rect roi, auto pred) {
+    int n = 0;
+    for (int y = roi.y; y < roi.y + roi.height; ++y)
+      for (int x = roi.x; x < roi.x + roi.width; ++x) n += pred(img.at<cv::Vec3b>(y, x)) ? 1 : 0;
+    return n;
+  };
+  const cv::Rect toon_roi(0, 30, a.cols * 45 / 100, std::min(a.rows - 30, 420));
+  const int white =
+      count(a, toon_roi, [](cv::Vec3b p) { return p[0] > 240 && p[1] > 240 && p[2] > 240; });
+  const int blue = count(a, toon_roi, [](cv::Vec3b p) { return p[0] > p[2] + 60 && p[0] > 120; });
+  EXPECT_GT(white, 40000) << "no toon frame (white background) in the screenshot";
+  EXPECT_GT(blue, 800) << "no toon-shaded figure in the toon view";
+  // The skeleton canvas: yellow joint dots (#ffd166) on a dark background; they move.
+  auto joints = [&](const cv::Mat& img) {
+    std::vector<cv::Point> pts;
+    for (int y = 0; y < img.rows; ++y)
+      for (int x = img.cols * 45 / 100; x < img.cols; ++x) {
+        const auto p = img.at<cv::Vec3b>(y, x);
+        if (p[2] > 200 && p[1] > 170 && p[1] < 235 && p[0] > 60 && p[0] < 140)
+          pts.emplace_back(x, y);
+      }
+    return pts;
+  };
+  const auto ja = joints(a), jb = joints(b);
+  ASSERT_GT(ja.size(), 50u) << "no skeleton drawn from /events";
+  ASSERT_GT(jb.size(), 50u);
+  cv::Mat ma = cv::Mat::zeros(a.size(), CV_8U), mb = cv::Mat::zeros(b.size(), CV_8U);
+  for (auto p : ja) ma.at<unsigned char>(p) = 1;
+  for (auto p : jb) mb.at<unsigned char>(p) = 1;
+  cv::Mat diff;
+  cv::bitwise_xor(ma, mb, diff);
+  EXPECT_GT(cv::countNonZero(diff), 20) << "the skeleton view did not advance";
+}
+
+TEST(E2E, OscdumpReceivesPoseBundlesAtTheStageRate) {
+  if (!have("oscdump")) GTEST_SKIP() << "oscdump (liblo-tools) is not installed";
+  const int port = free_port(SOCK_DGRAM);
+  test::TempDir dir("oscdump");
+  Child dump({"/usr/bin/oscdump", std::to_string(port)}, dir.path() / "dump.txt");
+  StageOptions o;
+  o.osc_port = port;
+  Daemon d(o);
+  ASSERT_TRUE(d.ready()) << d.child().log();
+  ASSERT_TRUE(d.wait_poses(50)) << d.child().log();
+  const auto count_frames = [&] {
+    const std::string s = slurp(dir.path() / "dump.txt");
+    std::size_t n = 0, pos = 0;
+    while ((pos = s.find("/toonstage/frame ", pos)) != std::string::npos) ++n, ++pos;
+    return n;
+  };
+  const std::size_t n0 = count_frames();
+  const auto t0 = std::chrono::steady_clock::now();
+  std::this_thread::sleep_for(2s);
+  const std::size_t n1 = count_frames();
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double rate = static_cast<double>(n1 - n0) / secs;
+  EXPECT_NEAR(rate, 120.0, 15.0) << "bundles/s seen by oscdump";
+  const std::string s = slurp(dir.path() / "dump.txt");
+  EXPECT_NE(s.find("/toonstage/joint/Hips/position fff"), std::string::npos);
+  EXPECT_NE(s.find("/toonstage/joint/LeftHand/rotation ffff"), std::string::npos);
+  EXPECT_NE(s.find("/toonstage/stamps hhhhhhhh"), std::string::npos);
+}
+
+TEST(E2E, TakeStoppedBySigtermIsAValidBvh) {
+  Daemon d({});
+  ASSERT_TRUE(d.ready()) << d.child().log();
+  ASSERT_TRUE(d.wait_poses(30)) << d.child().log();
+  auto c = d.client();
+  httplib::Headers auth{{"Authorization", "Bearer " + d.token()}};
+  auto r = c.Post("/api/takes", auth, R"({"name":"five"})", "application/json");
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 201) << r->body;
+  std::this_thread::sleep_for(5s);
+  d.child().signal(SIGTERM);
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto rc = d.child().wait(5s);
+  const double stop_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_TRUE(rc.has_value()) << "still running after SIGTERM";
+  EXPECT_EQ(*rc, 0) << d.child().log();
+  EXPECT_LT(stop_s, 2.0) << "SIGTERM must stop within 2 s";
+  const fs::path take = d.state() / "takes" / "five";
+  const auto clip = motion::read_bvh(take / "take.bvh");
+  const auto meta = nlohmann::json::parse(slurp(take / "take.json"));
+  EXPECT_EQ(clip.frame_count(), meta["frames"].get<int>());
+  // No gaps: the count matches the capture-time span at 120 Hz (±1)...
+  EXPECT_NEAR(clip.frame_count(), meta["duration_s"].get<double>() * 120.0 + 1.0, 1.0);
+  // ...and the span is the 5 s the take ran (less the frames still in the filter's lookahead).
+  EXPECT_NEAR(clip.frame_count(), 600, 45);
+  EXPECT_FALSE(meta["recovered"].get<bool>());
+  EXPECT_TRUE(fs::exists(take / "toon.avi"));
+  EXPECT_TRUE(fs::exists(take / "markers.c3d") || meta.contains("markers"));
+}
+
+TEST(E2E, TakeInterruptedBySigkillIsRecovered) {
+  Daemon d({});
+  ASSERT_TRUE(d.ready()) << d.child().log();
+  ASSERT_TRUE(d.wait_poses(30)) << d.child().log();
+  auto c = d.client();
+  httplib::Headers auth{{"Authorization", "Bearer " + d.token()}};
+  auto r = c.Post("/api/takes", auth, R"({"name":"crash"})", "application/json");
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 201) << r->body;
+  std::this_thread::sleep_for(2500ms);
+  d.child().signal(SIGKILL);
+  ASSERT_TRUE(d.child().wait(5s).has_value());
+  const fs::path take = d.state() / "takes" / "crash";
+  ASSERT_TRUE(fs::exists(take / "journal.tsj"));
+  EXPECT_FALSE(fs::exists(take / "take.bvh"));
+  Child rec({TOONSTAGE_BIN, "recover", (d.state() / "takes").string()}, d.dir() / "recover.log");
+  const auto rc = rec.wait(30s);
+  ASSERT_TRUE(rc.has_value());
+  EXPECT_EQ(*rc, 0) << rec.log();
+  EXPECT_NE(rec.log().find("recovered"), std::string::npos) << rec.log();
+  const auto clip = motion::read_bvh(take / "take.bvh");
+  // At least what was captured up to the last second survives.
+  EXPECT_GE(clip.frame_count(), 120 * 1.5);
+  const auto meta = nlohmann::json::parse(slurp(take / "take.json"));
+  EXPECT_TRUE(meta["recovered"].get<bool>());
+}
+
+TEST(E2E, NominalStageRunsWithZeroDrops) {
+  StageOptions o;
+  o.render_width = 1280;
+  o.render_height = 720;
+  o.osc_port = free_port();
+  Daemon d(o);
+  ASSERT_TRUE(d.ready()) << d.child().log();
+  ASSERT_TRUE(d.wait_poses(120 * 4)) << d.child().log();
+  const auto s = d.get_json("/api/status");
+  ASSERT_TRUE(s.is_object());
+  EXPECT_EQ(s["drops"].get<int>(), 0) << s["queues"].dump();
+  for (const auto& dev : s["devices"]) EXPECT_EQ(dev["drops"].get<int>(), 0) << dev.dump();
+  EXPECT_GT(s["toon_frames_out"].get<int>(), 60);
+  auto c = d.client();
+  auto m = c.Get("/metrics");
+  ASSERT_TRUE(m);
+  EXPECT_NE(m->body.find("toonstage_drops_total 0\n"), std::string::npos);
+  EXPECT_NE(m->body.find("toonstage_filter_lookahead_seconds 0.15"), std::string::npos);
+  EXPECT_NE(m->body.find("toonstage_stage_seconds{stage=\"render\",quantile=\"0.99\"}"),
+            std::string::npos);
+}
+
+TEST(E2E, RefusesRootWithoutTheFlagAndBadTokenFiles) {
+  test::TempDir dir("refuse");
+  if (::geteuid() == 0) {
+    Child c({TOONSTAGED_BIN, "--state-dir", (dir.path() / "s").string(), "--port", "0"},
+            dir.path() / "root.log");
+    const auto rc = c.wait(10s);
+    ASSERT_TRUE(rc.has_value());
+    EXPECT_EQ(*rc, 1);
+    EXPECT_NE(c.log().find("refusing to run as root"), std::string::npos) << c.log();
+  }
+  fs::create_directories(dir.path() / "s2");
+  const auto tok = dir.path() / "s2" / "token";
+  std::ofstream(tok) << "0123456789abcdef0123456789\n";
+  fs::permissions(tok, fs::perms::owner_read | fs::perms::owner_write | fs::perms::others_read);
+  Child c2(
+      {TOONSTAGED_BIN, "--state-dir", (dir.path() / "s2").string(), "--port", "0", "--allow-root"},
+      dir.path() / "tok.log");
+  const auto rc2 = c2.wait(10s);
+  ASSERT_TRUE(rc2.has_value());
+  EXPECT_EQ(*rc2, 1);
+  EXPECT_NE(c2.log().find("group/others must have no access"), std::string::npos) << c2.log();
+}
+
+TEST(E2E, ConfigErrorNamesFileLineAndKey) {
+  test::TempDir dir("badcfg");
+  const auto cfg = dir.path() / "bad.yaml";
+  std::ofstream(cfg) << "stage:\n  name: x\nfilter:\n  sigma_s: 9\n";
+  Child c({TOONSTAGED_BIN, "--config", cfg.string(), "--check-config"}, dir.path() / "log");
+  const auto rc = c.wait(10s);
+  ASSERT_TRUE(rc.has_value());
+  EXPECT_EQ(*rc, 2);
+  EXPECT_NE(c.log().find(cfg.string() + ":4: key 'filter.sigma_s': value 9 is out of range"),
+            std::string::npos)
+      << c.log();
+}
+
+TEST(E2E, SystemdUnitVerifies) {
+  if (!have("systemd-analyze")) GTEST_SKIP() << "systemd-analyze is not installed";
+  test::TempDir dir("unit");
+  std::string unit = slurp(test::source_dir() / "systemd" / "toonstaged.service");
+  ASSERT_FALSE(unit.empty());
+  unit = std::regex_replace(unit, std::regex("/usr/bin/toonstaged"), TOONSTAGED_BIN);
+  std::ofstream(dir.path() / "toonstaged.service") << unit;
+  const std::string cmd = "systemd-analyze verify " + (dir.path() / "toonstaged.service").string() +
+                          " > " + (dir.path() / "out").string() + " 2>&1";
+  const int rc = std::system(cmd.c_str());
+  EXPECT_EQ(rc, 0) << slurp(dir.path() / "out");
+  EXPECT_EQ(slurp(dir.path() / "out"), "") << "warnings from systemd-analyze";
+}
