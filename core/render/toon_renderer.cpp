@@ -97,36 +97,33 @@ void main() {
 }
 )";
 
-// Outline + composite: a pixel is outline when a tap at the outline radius (and at half of it)
-// disagrees on coverage, jumps in depth or turns the facet normal past the crease angle. Only
-// the figure's screen box is drawn (scissor); elsewhere the background stays.
+// Outline + composite: a pixel is outline when one of the tap offsets (4 axis taps at the
+// outline radius; diagonals from radius 2, a half-radius ring from radius 3: the fewest that
+// leave no gaps, as each tap is a texture fetch per pixel on llvmpipe) disagrees on coverage,
+// jumps in depth or turns the facet normal past the crease angle. Only the figure's screen box is
+// drawn (scissor); elsewhere the background stays.
 constexpr const char* kOutlineFragment = R"(
 uniform highp sampler2D u_geom;
 uniform sampler2D u_colour;
-uniform float u_r;
-uniform int u_rings;
+uniform ivec2 u_taps[16];
+uniform int u_tap_count;
 uniform float u_cos_crease;
 uniform float u_depth_jump;
 uniform vec3 u_outline;
 out vec4 o;
-const vec2 kDir[8] = vec2[8](vec2(1.0, 0.0), vec2(-1.0, 0.0), vec2(0.0, 1.0), vec2(0.0, -1.0),
-                             vec2(0.7071, 0.7071), vec2(-0.7071, 0.7071), vec2(0.7071, -0.7071),
-                             vec2(-0.7071, -0.7071));
 void main() {
   ivec2 p = ivec2(gl_FragCoord.xy);
   ivec2 last = textureSize(u_geom, 0) - 1;
   vec4 c = texelFetch(u_geom, p, 0);
   bool in_c = c.w > 0.0;
   bool edge = false;
-  for (int ring = 0; ring < u_rings && !edge; ++ring) {
-    float r = ring == 0 ? u_r : max(1.0, 0.5 * u_r);
-    for (int i = 0; i < 8; ++i) {
-      ivec2 q = clamp(p + ivec2(round(r * kDir[i])), ivec2(0), last);
-      vec4 g = texelFetch(u_geom, q, 0);
-      bool in_g = g.w > 0.0;
-      if (in_c != in_g) { edge = true; break; }
-      if (in_c && (abs(g.w - c.w) > u_depth_jump * min(g.w, c.w) ||
-                   dot(g.xyz, c.xyz) < u_cos_crease)) { edge = true; break; }
+  for (int i = 0; i < u_tap_count; ++i) {
+    vec4 g = texelFetch(u_geom, clamp(p + u_taps[i], ivec2(0), last), 0);
+    bool in_g = g.w > 0.0;
+    if (in_c != in_g || (in_c && (abs(g.w - c.w) > u_depth_jump * min(g.w, c.w) ||
+                                  dot(g.xyz, c.xyz) < u_cos_crease))) {
+      edge = true;
+      break;
     }
   }
   if (edge) { o = vec4(u_outline, 1.0); return; }
@@ -643,8 +640,27 @@ cv::Mat ToonRenderer::render_toon(const surface::TriMesh& mesh, const appearance
   glBindTexture(GL_TEXTURE_2D, m.tex_colour);
   glUniform1i(glGetUniformLocation(m.outline, "u_colour"), 1);
   const double r = 0.5 * p.outline_width_px;
-  glUniform1f(glGetUniformLocation(m.outline, "u_r"), static_cast<float>(std::max(1.0, r)));
-  glUniform1i(glGetUniformLocation(m.outline, "u_rings"), r <= 0 ? 0 : (r >= 2.0 ? 2 : 1));
+  std::vector<GLint> taps;
+  auto add = [&](double dx, double dy) {
+    taps.push_back(static_cast<GLint>(std::lround(dx)));
+    taps.push_back(static_cast<GLint>(std::lround(dy)));
+  };
+  if (r > 0) {
+    const double a = std::max(1.0, r);
+    add(a, 0), add(-a, 0), add(0, a), add(0, -a);
+    if (r >= 2) {
+      const double d = a * 0.7071;
+      add(d, d), add(-d, d), add(d, -d), add(-d, -d);
+    }
+    if (r >= 3) {
+      const double h = 0.5 * a, d = h * 0.7071;
+      add(h, 0), add(-h, 0), add(0, h), add(0, -h), add(d, d), add(-d, d), add(d, -d), add(-d, -d);
+    }
+  }
+  const GLsizei tap_count = static_cast<GLsizei>(taps.size() / 2);
+  if (tap_count > 0)
+    glUniform2iv(glGetUniformLocation(m.outline, "u_taps"), tap_count, taps.data());
+  glUniform1i(glGetUniformLocation(m.outline, "u_tap_count"), tap_count);
   glUniform1f(glGetUniformLocation(m.outline, "u_cos_crease"),
               static_cast<float>(std::cos(p.crease_angle_deg * CV_PI / 180.0)));
   glUniform1f(glGetUniformLocation(m.outline, "u_depth_jump"), static_cast<float>(p.depth_jump));
