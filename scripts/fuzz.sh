@@ -44,7 +44,11 @@ if [ ! -f "$build/build.ninja" ]; then
     -DTOONSTAGE_WERROR=OFF >/dev/null
 fi
 echo "== building fuzz targets in $build"
-cmake --build "$build" --target fuzz_all -j "${TOONSTAGE_JOBS:-2}" | grep -v '^\[' || true
+if ! cmake --build "$build" --target fuzz_all -j "${TOONSTAGE_JOBS:-2}" >"$build/fuzz-build.log" 2>&1; then
+  grep -E 'error|FAILED' "$build/fuzz-build.log" | head -20
+  echo "fuzz.sh: the fuzz build failed (log: $build/fuzz-build.log)" >&2
+  exit 2
+fi
 if [ ${#targets[@]} -eq 0 ]; then
   for t in bvh c3d hub config api_json; do
     [ -x "$build/tests/fuzz/fuzz_$t" ] && targets+=("$t")
