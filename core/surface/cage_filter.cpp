@@ -30,6 +30,7 @@ CageFit::CageFit(const CageWeights& W, const Eigen::MatrixXd& rest_cage, double 
   W_.makeCompressed();
   Wt_ = W_.transpose();
   Eigen::MatrixXd A = Eigen::MatrixXd(Wt_ * W_);
+  gram_ = A;
   const double mean_diag = A.diagonal().mean();
   lambda_ = regularisation * (mean_diag > 0 ? mean_diag : 1.0);
   A.diagonal().array() += lambda_;
@@ -40,7 +41,7 @@ CageFit::CageFit(const CageWeights& W, const Eigen::MatrixXd& rest_cage, double 
         "weight needs regularisation > 0)");
   }
   rhs_.resize(rest_cage.rows(), 3);
-  fitted_.resize(W.rows(), 3);
+  gram_c_.resize(rest_cage.rows(), 3);
 }
 
 double CageFit::fit(const Eigen::MatrixXd& V, Eigen::MatrixXd& C) {
@@ -60,9 +61,11 @@ double CageFit::fit(const Eigen::MatrixXd& V, Eigen::MatrixXd& C) {
     prev_ = C;
   }
   warm_ = true;
-  fitted_.noalias() = W_ * C;
-  return std::sqrt((V - fitted_).squaredNorm() /
-                   static_cast<double>(std::max<Eigen::Index>(V.rows(), 1)));
+  // |V - W C|^2 = |V|^2 - 2 <C, W^T V> + <C, W^T W C>: no second pass of W over the vertices.
+  gram_c_.noalias() = gram_ * C;
+  const double r2 = V.squaredNorm() - 2.0 * (C.array() * rhs_.array()).sum() +
+                    (C.array() * gram_c_.array()).sum();
+  return std::sqrt(std::max(r2, 0.0) / static_cast<double>(std::max<Eigen::Index>(V.rows(), 1)));
 }
 
 void CageFit::reset(const Eigen::MatrixXd& cage) {

@@ -57,7 +57,8 @@ class CageFit {
   Eigen::LLT<Eigen::MatrixXd> llt_;
   double lambda_ = 0;
   bool warm_ = false;
-  Eigen::MatrixXd prev_, rhs_, fitted_;
+  Eigen::MatrixXd gram_;  // W^T W (for the residual)
+  Eigen::MatrixXd prev_, rhs_, gram_c_;
 };
 
 // V = W C, into a preallocated V.

@@ -15,7 +15,9 @@
 
 #include <Eigen/Cholesky>
 
+#include <cstdlib>
 #include <random>
+#include <string>
 
 using namespace toonstage;
 
@@ -121,8 +123,10 @@ void BM_HarmonicCoordinatesCube64(benchmark::State& state) {
   for (Eigen::Index i = 0; i < P.rows(); ++i) P.row(i) << u(rng), u(rng), u(rng);
   const auto cage = surface::make_box_cage(P, 0.02, {5, 5, 4});  // 132 handles
   surface::HarmonicReport rep;
+  surface::HarmonicOptions o;
+  o.resolution = static_cast<int>(state.range(0));
   for (auto _ : state) {
-    auto W = surface::harmonic_coordinates(cage, P, {}, &rep);
+    auto W = surface::harmonic_coordinates(cage, P, o, &rep);
     benchmark::DoNotOptimize(W.data());
   }
   state.counters["unknowns"] = rep.unknowns;
@@ -130,7 +134,19 @@ void BM_HarmonicCoordinatesCube64(benchmark::State& state) {
   state.counters["factor_s"] = rep.factor_seconds;
   state.counters["solve_s"] = rep.solve_seconds;
 }
-BENCHMARK(BM_HarmonicCoordinatesCube64)->Iterations(1)->Unit(benchmark::kMillisecond);
+// 64 cells fill the whole 69^3 grid (258k unknowns): minutes with reference BLAS, so it only
+// runs with TOONSTAGE_BENCH_HEAVY=1 (docs/performance.md).
+const bool kHeavy = [] {
+  const char* e = std::getenv("TOONSTAGE_BENCH_HEAVY");
+  if (e && std::string(e) == "1") {
+    benchmark::RegisterBenchmark("BM_HarmonicCoordinatesCube64/64", BM_HarmonicCoordinatesCube64)
+        ->Arg(64)
+        ->Iterations(1)
+        ->Unit(benchmark::kMillisecond);
+  }
+  return true;
+}();
+BENCHMARK(BM_HarmonicCoordinatesCube64)->Arg(32)->Iterations(1)->Unit(benchmark::kMillisecond);
 
 void BM_MeanValueCoordinatesPerVertex(benchmark::State& state) {
   const auto& s = scene();
