@@ -159,6 +159,11 @@ void parse_parameters(const Bytes& b, std::uint64_t start, C3dFile& out) {
         const int dim = b.u8(p + static_cast<std::uint64_t>(d));
         par.dimensions.push_back(dim);
         count *= static_cast<std::uint64_t>(dim);
+        // Stop before the product can overflow: no parameter is larger than the file.
+        if (count > b.size()) {
+          b.fail(p + static_cast<std::uint64_t>(d),
+                 "parameter '" + par.name + "' declares more data than the file holds");
+        }
       }
       p += static_cast<std::uint64_t>(ndims);
       const std::uint64_t elem = static_cast<std::uint64_t>(std::abs(par.type));
@@ -338,7 +343,8 @@ C3dFile parse_c3d(std::span<const std::uint8_t> bytes, const std::string& name,
       frames = static_cast<std::int64_t>(avail);
     }
   } else {
-    frames = declared;
+    if (declared > 0) out.warnings.push_back("no points and no analog channels: no frame data");
+    frames = 0;
   }
   for (const auto& w : out.warnings) log::get("motion")->warn("{}: {}", name, w);
   if (!options.read_points) {

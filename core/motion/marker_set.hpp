@@ -83,7 +83,8 @@ std::vector<double> hierarchy_frame(const Skeleton& skeleton, const Eigen::Matri
 // Metres per unit of the CMU cgspeed BVH conversion ((1/0.45)·2.54/100).
 inline constexpr double kCmuMetresPerUnit = 0.056444;
 
-// A marker set resolved against one skeleton: names to indices, offsets in skeleton units.
+// A marker set resolved against one skeleton: names to indices, offsets in skeleton units. It
+// points at the skeleton, which must outlive it (and MarkerSolver refers to the binding).
 struct MarkerBinding {
   const Skeleton* skeleton = nullptr;
   std::vector<int> marker_joint;         // per marker

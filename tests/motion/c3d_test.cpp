@@ -231,7 +231,13 @@ TEST(C3dReader, MalformedInputNamesTheByteOffset) {
   huge[used_type + 3] = 255;
   auto truncated = huge;
   truncated.resize(1100);
-  EXPECT_EQ(error_offset(truncated), used_type + 4);
+  EXPECT_EQ(error_offset(truncated), used_type + 3);  // the dimension that makes it too big
+  // Eight dimensions of 255 would overflow a 64-bit element count; rejected just the same.
+  auto overflow = good;
+  overflow[used_type] = 4;
+  overflow[used_type + 1] = 8;
+  for (std::size_t d = 0; d < 8; ++d) overflow[used_type + 2 + d] = 255;
+  EXPECT_EQ(error_offset(overflow), used_type + 3);
   auto bad_type = good;
   bad_type[used_type] = 3;
   EXPECT_EQ(error_offset(bad_type), used_type);
