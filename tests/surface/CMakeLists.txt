@@ -26,3 +26,7 @@ toonstage_test(toonstage_retarget_tests
   SOURCES retarget_test.cpp
   DEPS toonstage_core_surface toonstage_sim_performer
   LABELS unit data)
+toonstage_test(toonstage_coordinates_data_tests
+  SOURCES coordinates_data_test.cpp
+  DEPS toonstage_core_surface
+  LABELS data)
