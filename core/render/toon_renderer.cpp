@@ -245,6 +245,19 @@ struct Program {
   }
 };
 
+// Binds the renderer's context to the calling thread for one call and releases it afterwards
+// (also on exceptions), so a renderer may be created on one thread and used on another.
+class CurrentScope {
+ public:
+  explicit CurrentScope(EglContext& egl) : egl_(egl) { egl_.make_current(); }
+  ~CurrentScope() { egl_.release(); }
+  CurrentScope(const CurrentScope&) = delete;
+  CurrentScope& operator=(const CurrentScope&) = delete;
+
+ private:
+  EglContext& egl_;
+};
+
 }  // namespace
 
 struct ToonRenderer::Impl {
@@ -564,6 +577,7 @@ ToonRenderer::ToonRenderer(int width, int height) {
                 " out of range (1..8192)");
   impl_ = std::make_unique<Impl>(width, height);
   impl_->upload_toon_map();
+  impl_->egl.release();  // bound again by each call, on whichever thread makes it
   log::get("render")->info("toon renderer {}x{} on {} ({}, EGL {})", width, height,
                            impl_->egl.renderer(), impl_->egl.version(), impl_->egl.platform());
 }
@@ -601,7 +615,7 @@ cv::Mat ToonRenderer::render_toon(const surface::TriMesh& mesh, const appearance
                                   const cv::Mat& background, cv::Mat* mask) {
   Impl& m = *impl_;
   Impl::check_camera(camera);
-  m.egl.make_current();
+  const CurrentScope current(m.egl);
   if (!m.toon_uploaded) m.upload_toon_map();
   const ToonParams& p = m.params;
   m.upload_mesh(mesh, camera);
@@ -683,7 +697,7 @@ cv::Mat ToonRenderer::render_colour(const surface::TriMesh& mesh, const appearan
   if (!(params.shading >= 0 && params.shading <= 1) ||
       !(params.ambient >= 0 && params.ambient <= 1))
     throw Error("render: colour shading and ambient must be in [0, 1]");
-  m.egl.make_current();
+  const CurrentScope current(m.egl);
   m.upload_mesh(mesh, camera);
   m.draw_background(background, params.background_rgb);
   glEnable(GL_DEPTH_TEST);
@@ -704,7 +718,7 @@ cv::Mat ToonRenderer::render_colour(const surface::TriMesh& mesh, const appearan
 cv::Mat ToonRenderer::render_depth(const surface::TriMesh& mesh, const appearance::Camera& camera) {
   Impl& m = *impl_;
   Impl::check_camera(camera);
-  m.egl.make_current();
+  const CurrentScope current(m.egl);
   m.upload_mesh(mesh, camera);
   glBindFramebuffer(GL_FRAMEBUFFER, m.fbo_depth);
   glViewport(0, 0, m.W, m.H);

@@ -12,9 +12,12 @@
 // applied per vertex), so a render is registered with that camera's real frames and with
 // Camera::project(). A camera whose image size differs from the renderer's is scaled to it.
 //
-// Threads: each ToonRenderer owns an EGL context. Create it, call it and destroy it on one
-// thread (the daemon's render thread, or each simulated camera's own thread); several renderers
-// on several threads run concurrently. Calls on one renderer are not synchronised.
+// Threads: each ToonRenderer owns an EGL context, bound to the calling thread for the duration
+// of each call and released afterwards, so a renderer may be created on one thread (a factory)
+// and used on another (a camera's capture thread). Calls on one renderer must not overlap: use it
+// from one thread at a time, and one renderer per thread for concurrency (several renderers on
+// several threads run in parallel). Do not call it while the calling thread has another GL
+// context of its own current: the call leaves no context current.
 #include <opencv2/core.hpp>
 
 #include <memory>

@@ -211,6 +211,16 @@ TEST(ToonRenderer, SeveralRenderersOnSeveralThreads) {
   for (const auto& m : results) EXPECT_EQ(cv::norm(m, reference, cv::NORM_INF), 0.0);
 }
 
+TEST(ToonRenderer, CreatedOnOneThreadUsedOnAnother) {
+  const auto mesh = uv_sphere(0.5, {0, 1, 0});
+  tr::ToonRenderer r(kW, kH);
+  const cv::Mat here = r.render_toon(mesh, front_camera());
+  cv::Mat there;
+  std::thread([&] { there = r.render_toon(mesh, front_camera()); }).join();
+  EXPECT_EQ(cv::norm(here, there, cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(r.render_toon(mesh, front_camera()), here, cv::NORM_INF), 0.0);
+}
+
 TEST(ToonRenderer, RejectsBadInput) {
   tr::ToonRenderer r(kW, kH);
   auto p = r.params();
