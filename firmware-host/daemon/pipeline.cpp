@@ -141,7 +141,7 @@ struct Pipeline::Impl {
   // Source health.
   std::atomic<std::uint64_t> source_frames{0}, filter_skipped{0};
   std::atomic<double> source_fps{0};
-  std::atomic<std::uint64_t> render_errors{0}, osc_errors{0};
+  std::atomic<std::uint64_t> render_errors{0}, osc_errors{0}, render_deferred{0};
   mutable std::mutex jpeg_mutex;
   std::shared_ptr<const std::string> latest_jpeg;
   std::string renderer_name = "none";
@@ -440,7 +440,14 @@ void Pipeline::run_stretch() {
                             f->take_channels);
     const Nanos t1 = monotonic_now_ns();
     f->stamps.solved = t1;
-    if (options_.render && f->stamps.capture >= next_render) {
+    // The render branch takes a frame per monitor period, and only when it is idle: a slow
+    // render lowers the toon frame rate (reported) instead of queueing frames to drop later.
+    const bool render_idle =
+        impl_->q_surface.counters().depth == 0 && impl_->q_render.counters().depth == 0;
+    if (options_.render && f->stamps.capture >= next_render && !render_idle) {
+      impl_->render_deferred.fetch_add(1, std::memory_order_relaxed);
+    }
+    if (options_.render && f->stamps.capture >= next_render && render_idle) {
       next_render = std::max(next_render + render_period, f->stamps.capture - render_period);
       auto job = std::make_shared<RenderJob>();
       job->index = f->index;
@@ -728,6 +735,7 @@ nlohmann::json Pipeline::status() const {
   j["poses_out"] = poses_out_.load();
   j["toon_frames_out"] = toon_out_.load();
   j["filter_skipped_frames"] = impl_->filter_skipped.load();
+  j["render_deferred_frames"] = impl_->render_deferred.load();
   j["renderer"] = impl_->renderer_name;
   nlohmann::json devices = nlohmann::json::array();
   devices.push_back({{"name", "sim-performer"},
@@ -817,6 +825,10 @@ std::string Pipeline::metrics() const {
   m << "# HELP toonstage_drops_total Frames dropped anywhere in the pipeline.\n"
        "# TYPE toonstage_drops_total counter\ntoonstage_drops_total "
     << total_drops() << "\n";
+  m << "# HELP toonstage_render_deferred_total Frames the busy renderer let pass (toon rate "
+       "adapts).\n"
+       "# TYPE toonstage_render_deferred_total counter\ntoonstage_render_deferred_total "
+    << impl_->render_deferred.load() << "\n";
   m << "# HELP toonstage_poses_total Poses emitted.\n# TYPE toonstage_poses_total counter\n"
        "toonstage_poses_total "
     << poses_out_.load() << "\n";

@@ -105,16 +105,24 @@ class Daemon {
 
 // Headless Chromium screenshot of `url`; the decoded image (empty on failure).
 cv::Mat screenshot(const std::string& url, const fs::path& out) {
-  test::TempDir profile("chromium-profile");
-  const std::string cmd =
-      "chromium --headless --no-sandbox --disable-gpu "
-      "--disable-background-networking --no-first-run --hide-scrollbars "
-      "--user-data-dir=" +
-      profile.path().string() +
-      " --window-size=1400,900 --timeout=4000 --screenshot=" + out.string() + " " + url +
-      " >/dev/null 2>&1";
-  if (std::system(cmd.c_str()) != 0) return {};
-  return cv::imread(out.string(), cv::IMREAD_COLOR);
+  // Chromium's exit status is not reliable with a never-ending MJPEG stream on the page (it may
+  // report a failure after writing the file), so the file decides; one retry for a slow start.
+  for (int attempt = 0; attempt < 2; ++attempt) {
+    test::TempDir profile("chromium-profile");
+    std::error_code ec;
+    fs::remove(out, ec);
+    const std::string cmd =
+        "chromium --headless --no-sandbox --disable-gpu "
+        "--disable-background-networking --no-first-run --hide-scrollbars "
+        "--user-data-dir=" +
+        profile.path().string() +
+        " --window-size=1400,900 --timeout=4000 --screenshot=" + out.string() + " " + url +
+        " >/dev/null 2>&1";
+    (void)std::system(cmd.c_str());
+    cv::Mat img = cv::imread(out.string(), cv::IMREAD_COLOR);
+    if (!img.empty()) return img;
+  }
+  return {};
 }
 
 bool have(const char* tool) {
