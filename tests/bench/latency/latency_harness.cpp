@@ -207,8 +207,12 @@ class Harness {
       return;
     }
     if (n < next_allowed_) return;
-    const auto ref = poses_.find(n - Lf - 4);
-    if (ref == poses_.end()) return;
+    // The newest message at least L+4 frames older (a message the client lost must not delay
+    // the detection); too old a reference (a long gap) is not trusted.
+    auto ref = poses_.upper_bound(n - Lf - 4);
+    if (ref == poses_.begin()) return;
+    --ref;
+    if (ref->first < n - Lf - 4 - step_frames_ / 4) return;
     const double d = (r.x - ref->second.x) * (o_.step_m >= 0 ? 1.0 : -1.0);
     const double h = std::abs(o_.step_m) / 2;
     if ((!level_high_ && d > h) || (level_high_ && -d > h)) {
