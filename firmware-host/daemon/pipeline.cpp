@@ -118,6 +118,15 @@ std::vector<LimbConstraint> limb_constraints(const motion::Skeleton& s) {
   return out;
 }
 
+// Harness and end-of-stream only: waits for room instead of dropping (the live path never
+// waits, it drops the oldest and counts).
+template <typename Q, typename T>
+void push_waiting(Q& q, T item, const std::atomic<bool>& stopping) {
+  while (!stopping && q.counters().depth >= q.counters().capacity)
+    std::this_thread::sleep_for(100us);
+  q.push(std::move(item));
+}
+
 }  // namespace
 
 struct Pipeline::Impl {
@@ -302,7 +311,18 @@ void Pipeline::run_source() {
     f->stamps.receipt = now;
     mf->host_receipt_ns = now;
     f->markers = std::move(mf);
-    impl_->q_solve.push(std::move(f));
+    if (options_.realtime) {
+      impl_->q_solve.push(std::move(f));
+    } else {
+      // As fast as the pipeline goes: keep the in-flight frames under one queue's depth.
+      while (!stopping_ && impl_->q_solve.counters().depth + impl_->q_filter.counters().depth +
+                                   impl_->q_stretch.counters().depth +
+                                   impl_->q_pose.counters().depth >=
+                               impl_->q_solve.counters().capacity) {
+        std::this_thread::sleep_for(50us);
+      }
+      impl_->q_solve.push(std::move(f));
+    }
     impl_->source_frames.fetch_add(1, std::memory_order_relaxed);
     time_stage("source", start, now);
     ++window_frames;
@@ -329,7 +349,11 @@ void Pipeline::run_solve() {
     }
     const Nanos t0 = monotonic_now_ns();
     (*f)->stamps.synchronised = t0;
-    impl_->q_filter.push(std::move(*f));
+    if (!options_.realtime || source_done_) {
+      push_waiting(impl_->q_filter, std::move(*f), stopping_);
+    } else {
+      impl_->q_filter.push(std::move(*f));
+    }
     time_stage("solve", t0, monotonic_now_ns());
   }
   impl_->q_filter.close();
@@ -344,6 +368,7 @@ void Pipeline::run_filter() {
   std::deque<FramePtr> pending;  // frames pushed into the filter, not yet emitted
   std::int64_t pushed = 0;
   std::vector<double> out(static_cast<std::size_t>(skeleton_.channel_count()));
+  bool draining = false;
   auto emit = [&](std::int64_t out_index, Nanos now) {
     // Frames the filter skipped (a shorter L after a parameter change) leave the window.
     while (!pending.empty() && pushed - static_cast<std::int64_t>(pending.size()) < out_index) {
@@ -357,7 +382,11 @@ void Pipeline::run_filter() {
     f->stamps.filtered = now;
     f->lookahead_s = static_cast<double>(filt.lookahead_frames()) / rate;
     lookahead_s_.store(f->lookahead_s);
-    impl_->q_stretch.push(std::move(f));
+    if (draining || !options_.realtime) {
+      push_waiting(impl_->q_stretch, std::move(f), stopping_);
+    } else {
+      impl_->q_stretch.push(std::move(f));
+    }
   };
   while (true) {
     auto f = impl_->q_filter.pop(200ms);
@@ -379,6 +408,7 @@ void Pipeline::run_filter() {
   }
   // End of stream (harness): the last L frames come out with the reflected boundary.
   if (!stopping_) {
+    draining = true;
     while (filt.drain(out)) emit(filt.output_frame(), monotonic_now_ns());
   }
   impl_->q_stretch.close();
@@ -457,7 +487,11 @@ void Pipeline::run_stretch() {
       job->lookahead_s = f->lookahead_s;
       impl_->q_surface.push(std::move(job));
     }
-    impl_->q_pose.push(std::move(f));
+    if (!options_.realtime || source_done_) {
+      push_waiting(impl_->q_pose, std::move(f), stopping_);
+    } else {
+      impl_->q_pose.push(std::move(f));
+    }
     time_stage("stretch", t0, t1);
   }
   impl_->q_pose.close();

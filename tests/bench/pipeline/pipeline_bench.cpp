@@ -2,8 +2,8 @@
 // frames, as fast as possible and in real time, with per-stage p50/p99, added latency, CPU use
 // and peak RSS as counters. Baseline: the pose path alone (no surface/render branch).
 //
-//   build-daemon/tests/bench/pipeline/toonstage_pipeline_bench --benchmark_repetitions=5 \
-//       --benchmark_report_aggregates_only=true
+//   build-daemon/tests/bench/pipeline/toonstage_pipeline_bench
+//       --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
 #include <sys/resource.h>
 
