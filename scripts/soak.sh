@@ -106,29 +106,32 @@ base=http://127.0.0.1:$port
 token=$(cat "$state/token")
 auth=(-H "Authorization: Bearer $token")
 metric() {  # metric NAME: the sum of every sample of that metric in /metrics
-  curl -s --max-time 5 "$base/metrics" | awk -v n="$1" '$1 == n || index($1, n "{") == 1 { s += $2 } END { printf "%d", s }'
+  # Never fails (a dead daemon is caught by the kill -0 checks, with its log).
+  { curl -s --max-time 5 "$base/metrics" || true; } |
+    awk -v n="$1" '$1 == n || index($1, n "{") == 1 { s += $2 } END { printf "%d", s }'
 }
 sample() {  # "rss_kb fds threads"
   local rss thr
-  rss=$(awk '/^VmRSS:/ {print $2}' "/proc/$dpid/status")
-  thr=$(awk '/^Threads:/ {print $2}' "/proc/$dpid/status")
-  echo "$rss $(ls "/proc/$dpid/fd" | wc -l) $thr"
+  rss=$(awk '/^VmRSS:/ {print $2}' "/proc/$dpid/status" 2>/dev/null || echo 0)
+  thr=$(awk '/^Threads:/ {print $2}' "/proc/$dpid/status" 2>/dev/null || echo 0)
+  echo "${rss:-0} $(ls "/proc/$dpid/fd" 2>/dev/null | wc -l) ${thr:-0}"
 }
 take_start() {
   curl -s --max-time 10 -X POST "${auth[@]}" -H 'Content-Type: application/json' \
-    -d "{\"name\": \"soak-$1\"}" "$base/api/takes" >>"$work/takes.log" && echo >>"$work/takes.log"
+    -d "{\"name\": \"soak-$1\"}" "$base/api/takes" >>"$work/takes.log" || true
+  echo >>"$work/takes.log"
 }
-take_stop() { curl -s --max-time 30 -X POST "${auth[@]}" "$base/api/takes/stop" >>"$work/takes.log"; echo >>"$work/takes.log"; }
+take_stop() { curl -s --max-time 30 -X POST "${auth[@]}" "$base/api/takes/stop" >>"$work/takes.log" || true; echo >>"$work/takes.log"; }
 
 # Warm-up: the pipeline's queues, the renderer and the allocator settle before the baseline.
 warmup=$(( seconds / 10 )); [ "$warmup" -lt 10 ] && warmup=10; [ "$warmup" -gt 60 ] && warmup=60
 echo "== soak: ${seconds}s on $base (pid $dpid), warm-up ${warmup}s, work dir $work"
 sleep "$warmup"
-kill -0 "$dpid" || { echo "soak: the daemon died during warm-up"; tail -20 "$log"; exit 1; }
+kill -0 "$dpid" 2>/dev/null || { echo "soak: FAIL: the daemon died during warm-up"; tail -5 "$log"; exit 1; }
 read -r rss0 fds0 thr0 < <(sample)
 
 # The MJPEG client that stops reading: request the stream on a raw socket and never read.
-exec 3<>"/dev/tcp/127.0.0.1/$port"
+exec 3<>"/dev/tcp/127.0.0.1/$port" || { echo "soak: FAIL: cannot connect"; tail -5 "$log"; exit 1; }
 printf 'GET /stream.mjpeg HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n' >&3
 client_drops0=$(metric toonstage_monitor_client_drops_total)
 take_n=0
