@@ -154,7 +154,7 @@ void SimCamera::run() {
       std::unique_lock lock(mutex_);
       stage::Nanos wake = std::numeric_limits<stage::Nanos>::max();
       const bool free_run = st.trigger == drivers::CameraTrigger::kFreeRun &&
-                            (!options_.max_frames || k < options_.max_frames);
+                            (!options_.max_frames || sequence_ < options_.max_frames);
       const stage::Nanos due =
           start_ns_ + static_cast<stage::Nanos>(std::llround(static_cast<double>(k) * period_ns));
       if (free_run) wake = due;

@@ -83,6 +83,10 @@ std::uint64_t FakeV4l2Device::frames_produced() const {
   std::lock_guard lock(mutex_);
   return produced_;
 }
+std::uint64_t FakeV4l2Device::lost_no_buffer() const {
+  std::lock_guard lock(mutex_);
+  return no_buffer_;
+}
 int FakeV4l2Device::open_handles() const {
   std::lock_guard lock(mutex_);
   return static_cast<int>(fds_.size());
@@ -277,7 +281,10 @@ bool FakeV4l2Device::produce_locked(stage::Nanos now) {
     return false;
   }
   auto it = std::find_if(bufs_.begin(), bufs_.end(), [](const Buf& b) { return b.queued; });
-  if (it == bufs_.end()) return false;
+  if (it == bufs_.end()) {
+    ++no_buffer_;  // like the kernel: no buffer queued, the frame (and its sequence) is lost
+    return false;
+  }
   Buf& b = *it;
   cv::Mat bgr;
   if (source_) source_->render(static_cast<double>(due - stream_start_) * 1e-9, seq, bgr);

@@ -44,6 +44,8 @@ class FakeV4l2Device final : public drivers::V4l2Syscalls {
   void unplug();
   void replug();  // a fresh device: sequence restarts at 0
   std::uint64_t frames_produced() const;
+  // Frames that were due while the application had no buffer queued (lost, as in the kernel).
+  std::uint64_t lost_no_buffer() const;
   int open_handles() const;
   int mapped_buffers() const;
 
@@ -72,6 +74,7 @@ class FakeV4l2Device final : public drivers::V4l2Syscalls {
   std::uint64_t k_ = 0;  // frames due so far in this stream
   std::uint32_t sequence_ = 0;
   std::uint64_t produced_ = 0;
+  std::uint64_t no_buffer_ = 0;
   int mapped_ = 0;
   std::unique_ptr<FrameSource> source_;
 };

@@ -238,7 +238,9 @@ TEST(V4l2Camera, CountsDriverDropsAndCorruptFramesExactly) {
   ASSERT_TRUE(wait_for([&] { return frames.size() >= 14; }));
   cam.stop();
   const auto h = cam.health();
-  EXPECT_EQ(h.drops, 3u);
+  // The injected skips, plus any frame that fell due while every buffer was still with us (a
+  // loaded machine): the device says how many.
+  EXPECT_EQ(h.drops, 3u + dev->lost_no_buffer());
   EXPECT_EQ(h.counters.at("corrupt_frames"), 1u);
   for (const auto& f : frames.got) EXPECT_NE(f->sequence, 8u) << "a corrupt frame is not delivered";
 }

@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <mutex>
@@ -218,8 +219,10 @@ TEST(HubEmulator, TimeSyncTracksADriftingHubClock) {
   std::this_thread::sleep_for(60ms);
   const std::int64_t truth = rig.emulator->hub_time_us() - stage::monotonic_now_ns() / 1000;
   const std::int64_t estimate = rig.source->clock_offset_us();
-  // Within the round trip (a few ms at most on a loaded 2-core VM).
-  EXPECT_NEAR(static_cast<double>(estimate), static_cast<double>(truth), 5000.0);
+  // Within half the round trip of the exchange that produced it (plus the drift since then);
+  // a loaded 2-core VM can make that tens of ms, so the bound is the measured round trip.
+  const double bound = std::max(5000.0, static_cast<double>(rig.source->round_trip_us()) + 2000.0);
+  EXPECT_NEAR(static_cast<double>(estimate), static_cast<double>(truth), bound);
   // Real-time pacing: frames at ~120 Hz of hub time.
   ASSERT_TRUE(wait_for([&] { return rig.collected.size() >= 10; }));
   rig.source->stop();

@@ -234,11 +234,12 @@ struct V4l2Camera::Impl {
       sys->ioctl(fd, VIDIOC_STREAMOFF, &type);
       streaming = false;
     }
+    const bool had_buffers = !buffers.empty();
     for (auto& b : buffers)
       if (b.data) sys->munmap(b.data, b.length);
     buffers.clear();
-    if (!buffers.empty() || fd >= 0) {
-      v4l2_requestbuffers req{};  // release the kernel's buffers
+    if (had_buffers) {
+      v4l2_requestbuffers req{};  // count 0: release the driver's buffers
       req.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
       req.memory = V4L2_MEMORY_MMAP;
       sys->ioctl(fd, VIDIOC_REQBUFS, &req);
