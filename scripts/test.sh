@@ -3,10 +3,11 @@
 #   1. installs the Debian packages it needs (scripts/install-deps.sh, idempotent);
 #   2. Release build, the whole CTest suite (unit, sim, network, browser, data, e2e);
 #   3. ASan+UBSan build, the unit and sim tests again under the sanitizers.
-#   4. (hardening) ThreadSanitizer build of the threaded pipeline/driver tests only, and a 20 s
-#      libFuzzer smoke of every fuzz target (scripts/fuzz.sh, clang build in build/fuzz).
+#   4. (hardening) ThreadSanitizer build of the threaded pipeline/driver tests only, a 60 s
+#      soak with faults (scripts/soak.sh), and a 20 s libFuzzer smoke of every fuzz target
+#      (scripts/fuzz.sh, clang build in build/fuzz).
 # Environment: TOONSTAGE_JOBS (default: nproc), TOONSTAGE_SKIP_SANITIZERS=1 to skip step 3,
-# TOONSTAGE_SKIP_TSAN=1 / TOONSTAGE_SKIP_FUZZ=1 to skip the parts of step 4.
+# TOONSTAGE_SKIP_TSAN=1 / TOONSTAGE_SKIP_SOAK=1 / TOONSTAGE_SKIP_FUZZ=1 to skip parts of step 4.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 jobs=${TOONSTAGE_JOBS:-$(nproc)}
@@ -49,6 +50,11 @@ if [ "${TOONSTAGE_SKIP_TSAN:-0}" != 1 ]; then
   TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 \
     ctest --test-dir build/tsan -L 'unit|sim|network' -E '_NOT_BUILT' --output-on-failure \
           -j "$jobs" --timeout 900
+fi
+if [ "${TOONSTAGE_SKIP_SOAK:-0}" != 1 ]; then
+  # 60 s soak of the release daemon on the simulated stage with faults (scripts/soak.sh).
+  echo "== soak (60 s, release build)"
+  bash scripts/soak.sh -t 60 -b build/release
 fi
 if [ "${TOONSTAGE_SKIP_FUZZ:-0}" != 1 ]; then
   echo "== fuzz smoke (20 s per target)"
