@@ -520,7 +520,18 @@ TriMesh make_humanoid_cage(const TriMesh& mesh, const motion::Skeleton& skeleton
     const int fch = left ? kLFoot : kRFoot;
     const Vector3d dir = (ankle - hip).normalized();
     const double thigh = (knee - hip).norm();
-    const auto fb = chain_bounds({fch}, -1e300, 1e300);
+    // The foot box: everything of this leg below the ankle, whichever bone it is nearest to
+    // (on a coarse mesh the foot's vertices may all be nearest to the shin).
+    auto fb = chain_bounds({ch, fch}, -1e300, ankle.y() + 0.02 * up);
+    const auto fb_foot = chain_bounds({fch}, -1e300, 1e300);
+    if (fb_foot(0, 0) <= fb_foot(1, 0)) {
+      fb.row(0) = fb.row(0).cwiseMin(fb_foot.row(0));
+      fb.row(1) = fb.row(1).cwiseMax(fb_foot.row(1));
+    }
+    if (fb(0, 0) > fb(1, 0)) {  // no vertex at all: a small box around the ankle
+      fb.row(0) = ankle.transpose().array() - m;
+      fb.row(1) = ankle.transpose().array() + m;
+    }
     Ring sole;
     sole.c = Vector3d(0.5 * (fb(0, 0) + fb(1, 0)), fb(0, 1) - m, 0.5 * (fb(0, 2) + fb(1, 2)));
     sole.u = Vector3d::UnitX();

@@ -30,3 +30,10 @@ toonstage_test(toonstage_coordinates_data_tests
   SOURCES coordinates_data_test.cpp
   DEPS toonstage_core_surface
   LABELS data)
+# The skin / cage-bind / cage-filter commands end to end (needs the CLI and ../shared/data).
+if(TARGET toonstage)
+  add_test(NAME surface.cli_smoke
+           COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/cli_smoke.sh" $<TARGET_FILE:toonstage>
+                   "${PROJECT_SOURCE_DIR}" "${CMAKE_CURRENT_BINARY_DIR}/cli-smoke")
+  set_tests_properties(surface.cli_smoke PROPERTIES LABELS "data" SKIP_RETURN_CODE 77 TIMEOUT 120)
+endif()

@@ -80,3 +80,18 @@ TEST(HumanoidCage, NeedsCmuJointNames) {
   s.add_joint("root", -1, {0, 0, 0});
   EXPECT_THROW(surface::make_humanoid_cage(p.mesh, s), std::invalid_argument);
 }
+
+// Regression: on coarse meshes every foot vertex can be nearest to the shin; the foot box must
+// still be sized from them.
+TEST(HumanoidCage, EnclosesCoarsePerformers) {
+  for (int n : {800, 1200}) {
+    sim::PerformerOptions o;
+    o.target_vertices = n;
+    const auto p = sim::make_performer(o);
+    const auto cage = surface::make_humanoid_cage(p.mesh, p.skeleton);
+    const auto r = surface::check_cage(cage, p.mesh.V, 0.5e-3);
+    EXPECT_TRUE(r.ok()) << n << ": " << r.summary();
+    EXPECT_TRUE(cage.V.allFinite());
+    EXPECT_LT(cage.V.cwiseAbs().maxCoeff(), 3.0) << "no runaway cage vertex";
+  }
+}
