@@ -11,6 +11,7 @@
 #include "core/common/log.hpp"
 #include "core/common/version.hpp"
 #include "core/motion/bvh.hpp"
+#include "core/motion/c3d.hpp"
 #include "firmware-host/daemon/auth.hpp"
 
 namespace toonstage::host {
@@ -116,6 +117,12 @@ Status finalise_take(const std::filesystem::path& take_dir, const FinaliseOption
   std::string problem;
   const auto bvh_part = take_dir / "take.bvh.part";
   const auto avi_part = take_dir / "toon.part.avi";
+  const auto c3d_part = take_dir / "markers.c3d.part";
+  std::unique_ptr<motion::C3dWriter> c3d;
+  std::size_t marker_columns = 0;
+  std::vector<double> xyz;
+  std::vector<std::uint8_t> valid;
+  std::vector<float> residuals;
   bool header_seen = false;
 
   JournalReadResult rr;
@@ -135,6 +142,12 @@ Status finalise_take(const std::filesystem::path& take_dir, const FinaliseOption
           const std::string h = header.at("bvh_hierarchy").get<std::string>();
           skeleton = motion::parse_bvh(h, (take_dir / "header").string()).skeleton;
           bvh = std::make_unique<motion::BvhWriter>(bvh_part, skeleton, frame_time);
+          const auto labels = header.value("marker_labels", std::vector<std::string>{});
+          if (options.markers && !labels.empty()) {
+            marker_columns = labels.size();
+            c3d = std::make_unique<motion::C3dWriter>(
+                c3d_part, labels, header.value("marker_rate_hz", 1.0 / frame_time), "mm");
+          }
         } catch (const std::exception& e) {
           problem = std::string("bad header record: ") + e.what();
         }
@@ -189,6 +202,25 @@ Status finalise_take(const std::filesystem::path& take_dir, const FinaliseOption
         }
         ++toon;
       } else if (type == RecordType::kMarkers) {
+        if (!c3d) return;
+        std::uint32_t n = 0;
+        if (!c.get(&n) || c.remaining() != std::size_t{n} * 20) return;
+        xyz.assign(3 * marker_columns, 0.0);
+        valid.assign(marker_columns, 0);
+        residuals.assign(marker_columns, -1.0f);
+        for (std::uint32_t k = 0; k < n; ++k) {
+          std::uint32_t id = 0;
+          float x = 0, y = 0, z = 0, res = 0;
+          c.get(&id), c.get(&x), c.get(&y), c.get(&z), c.get(&res);
+          if (id >= marker_columns || res < 0) continue;  // unknown id or occluded
+          // Metres in the stage frame; C3D in millimetres.
+          xyz[3 * id] = 1000.0 * x;
+          xyz[3 * id + 1] = 1000.0 * y;
+          xyz[3 * id + 2] = 1000.0 * z;
+          valid[id] = 1;
+          residuals[id] = res;
+        }
+        c3d->append(xyz, valid, residuals);
         ++marker_frames;
       }
     });
@@ -208,6 +240,15 @@ Status finalise_take(const std::filesystem::path& take_dir, const FinaliseOption
   bvh.reset();
   std::filesystem::rename(bvh_part, take_dir / "take.bvh", ec);
   if (ec) return {Status::Code::kIo, "cannot rename " + bvh_part.string() + ": " + ec.message()};
+  if (c3d) {
+    try {
+      c3d->finish();
+      c3d.reset();
+      std::filesystem::rename(c3d_part, take_dir / "markers.c3d", ec);
+    } catch (const std::exception& e) {
+      return {Status::Code::kIo, e.what()};
+    }
+  }
   if (video.isOpened()) {
     video.release();
     std::filesystem::rename(avi_part, take_dir / "toon.avi", ec);
@@ -235,17 +276,9 @@ Status finalise_take(const std::filesystem::path& take_dir, const FinaliseOption
   s["started_utc"] = header.value("started_utc", "");
   s["finalised_utc"] = utc_stamp("%Y-%m-%dT%H:%M:%SZ");
   s["toonstage_version"] = kVersion;
-  if (options.markers && marker_frames > 0) {
-    // The C3D writer (core/motion) has not landed yet; the raw markers stay in the journal
-    // copy below so nothing captured is lost.
-    s["markers"] = "kept in journal (C3D export pending)";
-  }
+  if (marker_frames > 0) s["files"]["markers"] = "markers.c3d";
   if (Status st = write_text_file(take_dir / "take.json", s.dump(2) + "\n"); !st) return st;
-  if (options.markers && marker_frames > 0) {
-    std::filesystem::rename(journal, take_dir / "markers.tsj", ec);
-  } else {
-    std::filesystem::remove(journal, ec);
-  }
+  std::filesystem::remove(journal, ec);
   logger->info("take {}: {} frames, {} toon frames{}", s["take"].get<std::string>(), poses, toon,
                rr.clean_end ? "" : " (recovered from an unfinished journal)");
   if (summary) *summary = std::move(s);

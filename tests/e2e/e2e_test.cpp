@@ -8,6 +8,7 @@
 #include <regex>
 
 #include "core/motion/bvh.hpp"
+#include "core/motion/c3d.hpp"
 #include "tests/e2e/daemon_process.hpp"
 #include "tests/support/test_data.hpp"
 
@@ -234,7 +235,9 @@ TEST(E2E, TakeStoppedBySigtermIsAValidBvh) {
   EXPECT_NEAR(clip.frame_count(), 600, 45);
   EXPECT_FALSE(meta["recovered"].get<bool>());
   EXPECT_TRUE(fs::exists(take / "toon.avi"));
-  EXPECT_TRUE(fs::exists(take / "markers.c3d") || meta.contains("markers"));
+  const auto c3d = motion::read_c3d(take / "markers.c3d");
+  EXPECT_EQ(c3d.frame_count(), clip.frame_count()) << "one marker frame per pose";
+  EXPECT_GT(c3d.point_count(), 20);
 }
 
 TEST(E2E, TakeInterruptedBySigkillIsRecovered) {
