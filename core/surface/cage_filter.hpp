@@ -45,7 +45,8 @@ class CageFit {
  public:
   // W: #V by m; rest_cage: m by 3 (the initial "previous frame").
   CageFit(const CageWeights& W, const Eigen::MatrixXd& rest_cage, double regularisation);
-  // Fits C (m by 3) to V (#V by 3) and returns the RMS residual |v - W c| over the vertices.
+  // Fits C (m by 3) to V (#V by 3) and returns the RMS residual |v - W c| over the vertices
+  // (from the normal equations, so it resolves residuals down to ~1e-7 of the mesh's size).
   double fit(const Eigen::MatrixXd& V, Eigen::MatrixXd& C);
   void reset(const Eigen::MatrixXd& cage);
   double lambda() const { return lambda_; }

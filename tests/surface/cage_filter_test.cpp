@@ -61,7 +61,9 @@ TEST(CageFit, RecoversTheCageThatMadeTheMesh) {
   surface::CageFit fit(b.W, b.cage.V, 0.0);
   Eigen::MatrixXd got;
   const double residual = fit.fit(V, got);
-  EXPECT_LT(residual, 1e-9);
+  // The reported residual comes from the normal equations (|V|^2 - 2<C, W^T V> + <C, W^T W C>),
+  // so it bottoms out near sqrt(eps) * |v|; the reconstruction itself is exact.
+  EXPECT_LT(residual, 1e-5);
   EXPECT_LT((b.W * got - V).cwiseAbs().maxCoeff(), 1e-6);
 }
 
