@@ -338,3 +338,33 @@ TEST(E2E, SystemdUnitVerifies) {
   EXPECT_EQ(rc, 0) << slurp(dir.path() / "out");
   EXPECT_EQ(slurp(dir.path() / "out"), "") << "warnings from systemd-analyze";
 }
+
+TEST(E2E, LiveParametersChangeWithoutRestartFromApiAndSighup) {
+  Daemon d({});
+  ASSERT_TRUE(d.ready()) << d.child().log();
+  ASSERT_TRUE(d.wait_poses(30)) << d.child().log();
+  EXPECT_NEAR(d.get_json("/api/status")["lookahead_ms"].get<double>(), 150.0, 1.0);
+  auto c = d.client();
+  httplib::Headers auth{{"Authorization", "Bearer " + d.token()}};
+  auto r = c.Put("/api/params", auth, R"({"filter.mode":"live"})", "application/json");
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 200) << r->body;
+  const auto before = d.get_json("/api/status")["poses_out"].get<std::uint64_t>();
+  ASSERT_TRUE(d.wait_poses(before + 60));
+  // Live mode: the lookahead drops to at most 2 frames at a frame boundary, poses keep flowing.
+  EXPECT_LE(d.get_json("/api/status")["lookahead_ms"].get<double>(), 2 * 1000.0 / 120 + 0.01);
+  // SIGHUP re-reads the file's live keys.
+  std::string cfg = slurp(d.dir() / "stage.yaml");
+  cfg += "filter: {sigma_s: 0.08}\n";
+  std::ofstream(d.dir() / "stage.yaml") << cfg;
+  d.child().signal(SIGHUP);
+  double sigma = 0;
+  for (int i = 0; i < 100 && sigma != 0.08; ++i) {
+    std::this_thread::sleep_for(20ms);
+    sigma = d.get_json("/api/params")["params"]["filter.sigma_s"].get<double>();
+  }
+  EXPECT_DOUBLE_EQ(sigma, 0.08);
+  const auto s = d.get_json("/api/status");
+  EXPECT_EQ(s["state"], "running");
+  EXPECT_EQ(s["drops"].get<int>(), 0);
+}
