@@ -105,7 +105,7 @@ class Daemon {
 };
 
 // Headless Chromium screenshot of `url`; the decoded image (empty on failure).
-cv::Mat screenshot(const std::string& url, const fs::path& out) {
+cv::Mat screenshot(const std::string& url, const fs::path& out, int timeout_ms = 5000) {
   // Chromium's exit status is not reliable with a never-ending MJPEG stream on the page (it may
   // report a failure after writing the file), so the file decides; one retry for a slow start.
   for (int attempt = 0; attempt < 2; ++attempt) {
@@ -117,8 +117,8 @@ cv::Mat screenshot(const std::string& url, const fs::path& out) {
         "--disable-background-networking --no-first-run --hide-scrollbars "
         "--user-data-dir=" +
         profile.path().string() +
-        " --window-size=1400,900 --timeout=4000 --screenshot=" + out.string() + " " + url +
-        " >/dev/null 2>&1";
+        " --window-size=1400,900 --timeout=" + std::to_string(timeout_ms) +
+        " --screenshot=" + out.string() + " " + url + " >/dev/null 2>&1";
     (void)std::system(cmd.c_str());
     cv::Mat img = cv::imread(out.string(), cv::IMREAD_COLOR);
     if (!img.empty()) return img;
@@ -137,9 +137,26 @@ TEST(E2E, BrowserShowsToonFigureAndTheSkeletonAdvances) {
   Daemon d({});
   ASSERT_TRUE(d.ready()) << d.child().log();
   ASSERT_TRUE(d.wait_poses(60)) << d.child().log();
-  const cv::Mat a = screenshot(d.url() + "/", d.dir() / "a.png");
+  // On a loaded machine Chromium may take its screenshot before the first pose event arrived;
+  // such a shot (no skeleton at all) is taken again.
+  auto has_skeleton = [](const cv::Mat& img) {
+    int n = 0;
+    for (int y = 0; y < img.rows; ++y)
+      for (int x = img.cols * 45 / 100; x < img.cols; ++x) {
+        const auto p = img.at<cv::Vec3b>(y, x);
+        n += (p[2] > 200 && p[1] > 170 && p[1] < 235 && p[0] > 60 && p[0] < 140) ? 1 : 0;
+      }
+    return n > 50;
+  };
+  auto shot = [&](const char* name) {
+    cv::Mat img;
+    for (int i = 0; i < 3 && (img.empty() || !has_skeleton(img)); ++i)
+      img = screenshot(d.url() + "/", d.dir() / name, 5000 * (i + 1));
+    return img;
+  };
+  const cv::Mat a = shot("a.png");
   std::this_thread::sleep_for(400ms);
-  const cv::Mat b = screenshot(d.url() + "/", d.dir() / "b.png");
+  const cv::Mat b = shot("b.png");
   ASSERT_FALSE(a.empty());
   ASSERT_FALSE(b.empty());
   // The toon view (left part of the page): white background, the figure in the toon map's blues
