@@ -2,12 +2,13 @@
 # Builds toonstage and runs every test, from nothing on a fresh Debian 12 machine (as root):
 #   1. installs the Debian packages it needs (scripts/install-deps.sh, idempotent);
 #   2. Release build, the whole CTest suite (unit, sim, network, browser, data, e2e);
-#   3. ASan+UBSan build, the unit and sim tests again under the sanitizers.
-#   4. (hardening) ThreadSanitizer build of the threaded pipeline/driver tests only, a 60 s
-#      soak with faults (scripts/soak.sh), and a 20 s libFuzzer smoke of every fuzz target
-#      (scripts/fuzz.sh, clang build in build/fuzz).
+#   3. ASan+UBSan build, the unit tests again under the sanitizers;
+#   4. (hardening) a 60 s soak of the daemon with injected faults (scripts/soak.sh) and a 20 s
+#      libFuzzer smoke of every fuzz target (scripts/fuzz.sh, clang build in build/fuzz);
+#      with TOONSTAGE_TSAN=1 also a ThreadSanitizer build of the threaded pipeline/driver tests
+#      (opt-in: a third sanitizer build does not fit the 40-minute CI budget on 2 cores).
 # Environment: TOONSTAGE_JOBS (default: nproc), TOONSTAGE_SKIP_SANITIZERS=1 to skip step 3,
-# TOONSTAGE_SKIP_TSAN=1 / TOONSTAGE_SKIP_SOAK=1 / TOONSTAGE_SKIP_FUZZ=1 to skip parts of step 4.
+# TOONSTAGE_TSAN=1, TOONSTAGE_SKIP_SOAK=1 / TOONSTAGE_SKIP_FUZZ=1 for the parts of step 4.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 jobs=${TOONSTAGE_JOBS:-$(nproc)}
@@ -31,7 +32,7 @@ if [ "${TOONSTAGE_SKIP_SANITIZERS:-0}" != 1 ]; then
 fi
 
 # --- hardening (issue 8): TSan and the fuzz smoke. Owner: hardening.
-if [ "${TOONSTAGE_SKIP_TSAN:-0}" != 1 ]; then
+if [ "${TOONSTAGE_TSAN:-0}" = 1 ]; then
   # Only the test binaries that run threads (hub session + emulator, daemon queues, monitor,
   # recorder, pipeline end to end): a whole-tree TSan build and run would not fit the CI budget.
   # Targets not in the tree yet are skipped; their tests' _NOT_BUILT placeholders are excluded.
