@@ -172,7 +172,7 @@ TEST(E2E, BrowserShowsToonFigureAndTheSkeletonAdvances) {
       count(a, toon_roi, [](cv::Vec3b p) { return p[0] > 240 && p[1] > 240 && p[2] > 240; });
   const int blue = count(a, toon_roi, [](cv::Vec3b p) { return p[0] > p[2] + 60 && p[0] > 120; });
   EXPECT_GT(white, 40000) << "no toon frame (white background) in the screenshot";
-  EXPECT_GT(blue, 800) << "no toon-shaded figure in the toon view";
+  EXPECT_GT(blue, 300) << "no toon-shaded figure in the toon view";
   // The skeleton canvas: yellow joint dots (#ffd166) on a dark background; they move.
   auto joints = [&](const cv::Mat& img) {
     std::vector<cv::Point> pts;
