@@ -99,7 +99,8 @@ d = json.load(open(sys.argv[1]))
 review = d["phases"][0]
 offsets = review["pose_detected_frame_minus_edge"]
 assert review["pose_capture_to_client"]["n"] >= 4, review
-assert set(offsets) == {"0"}, offsets
+# all but the phase's first edge (the harness holds off right after a phase starts)
+assert offsets.get("0", 0) >= sum(offsets.values()) - 1, offsets
 live = d["phases"][1]
 assert live["lookahead_ms"] <= 2 * 1000.0 / d["rate_hz"] + 0.01, live["lookahead_ms"]
 assert live["pose_capture_to_client"]["n"] >= 4, live

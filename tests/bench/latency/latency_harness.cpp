@@ -203,10 +203,7 @@ class Harness {
     if (!level_known_) {  // start in the level the schedule says (only the sign is used)
       level_high_ = ((n / step_frames_) % 2) == 1;
       level_known_ = true;
-      // No hold-off: the schedule's level of frame n is the level output frame n shows, and
-      // every reference (kept while not measuring too) is older (a hold-off here once made the
-      // first edge of a phase look late).
-      next_allowed_ = n;
+      next_allowed_ = n + Lf + 8;  // the reference below must not straddle an edge
       return;
     }
     if (n < next_allowed_) return;
@@ -288,7 +285,7 @@ class Harness {
       // guess only costs the first edge).
       toon_level_high_ = level_high_;
       toon_level_known_ = true;
-      toon_next_allowed_ = recv;
+      toon_next_allowed_ = recv + static_cast<Nanos>(o_.step_interval_s * 0.5e9);
       return;
     }
     if (recv < toon_next_allowed_) return;
