@@ -154,7 +154,6 @@ int run_daemon(const DaemonOptions& options) {
     mo.client_buffer = static_cast<std::size_t>(config.monitor.client_buffer_frames);
     mo.max_request_bytes = config.monitor.max_request_bytes;
     MonitorHandlers h;
-    MonitorServer* mptr = nullptr;
     h.status = [&, t_start]() {
       nlohmann::json j = pipeline.status();
       j["stage"] = config.stage_name;
@@ -164,10 +163,10 @@ int run_daemon(const DaemonOptions& options) {
       j["params_version"] = params.get().version;
       j["recorder"] = recorder.status();
       j["osc"] = {{"enabled", osc.is_open()}, {"sent", osc.sent()}, {"errors", osc.errors()}};
-      if (mptr) {
-        const auto c = mptr->counters();
+      if (monitor) {
+        const auto c = monitor->counters();
         j["monitor"] = {
-            {"bind", mptr->bind_address()},     {"port", mptr->port()},
+            {"bind", monitor->bind_address()},     {"port", monitor->port()},
             {"mjpeg_clients", c.mjpeg_clients}, {"sse_clients", c.sse_clients},
             {"client_drops", c.client_drops},   {"rejected_clients", c.rejected_clients},
             {"requests", c.requests},           {"unauthorized", c.unauthorized}};
@@ -176,8 +175,8 @@ int run_daemon(const DaemonOptions& options) {
     };
     h.metrics = [&]() {
       std::string m = pipeline.metrics();
-      if (mptr) {
-        const auto c = mptr->counters();
+      if (monitor) {
+        const auto c = monitor->counters();
         m += "# HELP toonstage_monitor_clients Streaming monitor clients.\n"
              "# TYPE toonstage_monitor_clients gauge\n";
         m +=
@@ -211,8 +210,8 @@ int run_daemon(const DaemonOptions& options) {
     h.takes = [&]() { return recorder.list(); };
     h.skeleton_json = [&]() { return pipeline.skeleton_json(); };
     monitor = std::make_unique<MonitorServer>(mo, std::move(h));
-    mptr = monitor.get();
-    // The handlers capture mptr by reference: set before start.
+    // The handlers reach the server through `monitor` (declared above, alive until the server
+    // has stopped); it is set before start(), so no handler runs before it.
     if (Status s = monitor->start(); !s) {
       logger->error("monitor: {}", s.message());
       pipeline.stop();
