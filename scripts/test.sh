@@ -2,7 +2,7 @@
 # Builds toonstage and runs every test, from nothing on a fresh Debian 12 machine (as root):
 #   1. installs the Debian packages it needs (scripts/install-deps.sh, idempotent);
 #   2. Release build, the whole CTest suite (unit, sim, network, browser, data, e2e);
-#   3. ASan+UBSan build, the unit tests again under the sanitizers;
+#   3. ASan+UBSan build, the unit tests of the parsers and numeric core under the sanitizers;
 #   4. (hardening) a 20 s libFuzzer smoke of every fuzz target (scripts/fuzz.sh, clang build in
 #      build/fuzz). Opt-in: TOONSTAGE_SOAK=1 adds the 60 s soak with faults (scripts/soak.sh; not
 #      yet passing: most fault kinds have no injection knob in the pipeline yet, and one thread and
@@ -24,13 +24,21 @@ echo "== tests (release)"
 ctest --test-dir build/release --output-on-failure -j "$jobs" --timeout 600
 
 if [ "${TOONSTAGE_SKIP_SANITIZERS:-0}" != 1 ]; then
-  echo "== sanitizer build (ASan+UBSan)"
-  cmake -S . -B build/asan -G Ninja -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g" \
-        -DTOONSTAGE_SANITIZE=ON -DTOONSTAGE_BUILD_BENCHMARKS=OFF >/dev/null
-  cmake --build build/asan -j "$jobs"
+  # The unit tests of the parsers and the numeric core (BVH, C3D, marker sets, filter, stretch
+  # solver, synchroniser and clock fit, hub protocol codec). An ASan build of the whole tree took
+  # about 20 s per translation unit here, far past the CI budget; TOONSTAGE_ASAN_ALL=1 builds and
+  # runs every unit test instead.
+  asan_targets=(toonstage_motion_tests toonstage_filter_tests toonstage_stretch_tests
+                toonstage_stage_tests toonstage_drivers_tests)
+  [ "${TOONSTAGE_ASAN_ALL:-0}" = 1 ] && asan_targets=(all)
+  echo "== sanitizer build (ASan+UBSan: ${asan_targets[*]})"
+  cmake -S . -B build/asan -G Ninja -DCMAKE_BUILD_TYPE=Debug -DTOONSTAGE_SANITIZE=ON \
+        -DTOONSTAGE_BUILD_BENCHMARKS=OFF >/dev/null
+  cmake --build build/asan -j "$jobs" --target "${asan_targets[@]}"
   echo "== tests (ASan+UBSan: unit)"
+  # Test binaries not built in this configuration leave a *_NOT_BUILT placeholder: excluded.
   ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-    ctest --test-dir build/asan -L unit --output-on-failure -j "$jobs" --timeout 900
+    ctest --test-dir build/asan -L unit -E '_NOT_BUILT' --output-on-failure -j "$jobs" --timeout 900
 fi
 
 # --- hardening (issue 8): TSan and the fuzz smoke. Owner: hardening.
