@@ -1,5 +1,6 @@
 #include "firmware-host/daemon/auth.hpp"
 
+#include <arpa/inet.h>
 #include <fcntl.h>
 #include <sys/random.h>
 #include <sys/stat.h>
@@ -34,7 +35,13 @@ bool bearer_matches(std::string_view header_value, std::string_view token) {
 }
 
 bool is_loopback_address(const std::string& host) {
-  return host == "localhost" || host == "::1" || host.rfind("127.", 0) == 0;
+  if (host == "localhost") return true;
+  // Parse the address rather than match a prefix: "127.evil.example" is a host name, not 127/8.
+  in_addr v4{};
+  if (inet_pton(AF_INET, host.c_str(), &v4) == 1) return (ntohl(v4.s_addr) >> 24) == 127;
+  in6_addr v6{};
+  if (inet_pton(AF_INET6, host.c_str(), &v6) == 1) return IN6_IS_ADDR_LOOPBACK(&v6);
+  return false;
 }
 
 bool is_safe_take_name(std::string_view name) {

@@ -88,4 +88,6 @@ TEST(Auth, Loopback) {
   EXPECT_TRUE(is_loopback_address("localhost"));
   EXPECT_FALSE(is_loopback_address("0.0.0.0"));
   EXPECT_FALSE(is_loopback_address("192.168.1.2"));
+  EXPECT_FALSE(is_loopback_address("127.evil.example"));  // a host name, not an address
+  EXPECT_FALSE(is_loopback_address("::"));
 }
