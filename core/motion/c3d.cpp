@@ -211,12 +211,23 @@ void parse_parameters(const Bytes& b, std::uint64_t start, C3dFile& out) {
   }
 }
 
+// A parameter value used as a count or a 16-bit word. A corrupt file (or a float parameter where
+// an integer was expected) can hold anything: non-finite or absurd values become 0 instead of an
+// undefined float-to-integer conversion.
+std::int64_t to_integer(double v) {
+  if (!std::isfinite(v) || std::fabs(v) > 1e15) return 0;
+  return static_cast<std::int64_t>(v);
+}
+std::uint16_t to_word(double v) {
+  return static_cast<std::uint16_t>(to_integer(v) & 0xFFFF);
+}
+
 // An unsigned 16-bit count that a writer stored in a signed parameter.
 std::optional<std::int64_t> unsigned_count(const C3dParameter* p) {
   auto v = first_number(p);
   if (!v) return std::nullopt;
-  if (p->type == 2 && *v < 0) return static_cast<std::int64_t>(*v) + 65536;
-  return static_cast<std::int64_t>(*v);
+  if (p->type == 2 && *v < 0) return to_integer(*v) + 65536;
+  return to_integer(*v);
 }
 
 }  // namespace
@@ -303,13 +314,13 @@ C3dFile parse_c3d(std::span<const std::uint8_t> bytes, const std::string& name,
     const auto* e = out.parameter("TRIAL", "ACTUAL_END_FIELD");
     if (s && e && s->numbers.size() >= 2 && e->numbers.size() >= 2) {
       auto u32 = [](const C3dParameter* p) {
-        return static_cast<std::int64_t>(static_cast<std::uint16_t>(p->numbers[0])) +
-               65536 * static_cast<std::int64_t>(static_cast<std::uint16_t>(p->numbers[1]));
+        return static_cast<std::int64_t>(to_word(p->numbers[0])) +
+               65536 * static_cast<std::int64_t>(to_word(p->numbers[1]));
       };
       extended = std::max(extended, u32(e) - u32(s) + 1);
     }
     if (auto lf = first_number(out.parameter("POINT", "LONG_FRAMES"))) {
-      extended = std::max(extended, static_cast<std::int64_t>(*lf));
+      extended = std::max(extended, to_integer(*lf));
     }
     if (auto pf = unsigned_count(out.parameter("POINT", "FRAMES"))) {
       extended = std::max(extended, *pf);
