@@ -122,17 +122,27 @@ void Skinner::pose_from_frame(std::span<const double> frame) {
 
 void Skinner::pose_from_stretched(std::span<const double> frame,
                                   const Eigen::MatrixX3d& stretched) {
-  if (stretched.rows() != skeleton_.size()) {
-    throw std::invalid_argument("Skinner: stretched positions must be #joints x 3");
-  }
   if (static_cast<int>(frame.size()) != skeleton_.channel_count()) {
     throw std::invalid_argument("Skinner: frame channel count does not match the skeleton");
   }
   motion::forward_kinematics(skeleton_, frame, fk_);
+  for (std::size_t j = 0; j < poses_.size(); ++j) poses_[j].rotation = fk_[j].linear();
+  turn_to_stretched(stretched);
+}
+
+void Skinner::pose_from_positions(const Eigen::Matrix3d& root_rotation,
+                                  const Eigen::MatrixX3d& positions) {
+  for (auto& pose : poses_) pose.rotation = root_rotation;
+  turn_to_stretched(positions);
+}
+
+void Skinner::turn_to_stretched(const Eigen::MatrixX3d& stretched) {
+  if (stretched.rows() != skeleton_.size()) {
+    throw std::invalid_argument("Skinner: stretched positions must be #joints x 3");
+  }
   for (std::size_t j = 0; j < poses_.size(); ++j) {
     JointPose& pose = poses_[j];
     pose.position = stretched.row(static_cast<Eigen::Index>(j)).transpose();
-    pose.rotation = fk_[j].linear();
     pose.stretch = 1.0;
     const int c = bone_child_[j];
     if (c < 0) continue;
@@ -140,7 +150,7 @@ void Skinner::pose_from_stretched(std::span<const double> frame,
     const double len = bone.norm();
     if (len < 1e-12) continue;  // a collapsed bone keeps its FK frame and unit stretch
     pose.stretch = len / bone_length_[j];
-    // Turn the FK frame so the rest bone axis points at the stretched child.
+    // Turn the frame so the rest bone axis points at the stretched child.
     const Eigen::Vector3d from = pose.rotation * bone_dir_[j];
     pose.rotation =
         Eigen::Quaterniond::FromTwoVectors(from, bone / len).toRotationMatrix() * pose.rotation;

@@ -67,6 +67,11 @@ class Skinner {
   // e.g. the stretch solver's output). Bone j stretches by |q'_c - q'_j| / |p_c - p_j| towards
   // its only non-degenerate child c.
   void pose_from_stretched(std::span<const double> frame, const Eigen::MatrixX3d& stretched);
+  // Pose from global joint positions alone (the live marker path, no inverse kinematics): every
+  // joint starts from `root_rotation` (the root's fitted orientation, identity when unknown) and
+  // is turned by the shortest arc so its bone points at its child, so bones follow the markers
+  // but twist about a bone axis only comes from the root.
+  void pose_from_positions(const Eigen::Matrix3d& root_rotation, const Eigen::MatrixX3d& positions);
   // Directly set joint poses (size skeleton().size()).
   void set_poses(std::span<const JointPose> poses);
   const std::vector<JointPose>& poses() const { return poses_; }
@@ -77,6 +82,7 @@ class Skinner {
 
  private:
   void update_transforms();
+  void turn_to_stretched(const Eigen::MatrixX3d& stretched);
 
   motion::Skeleton skeleton_;
   Eigen::MatrixXd rest_;

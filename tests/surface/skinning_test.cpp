@@ -1,6 +1,7 @@
 #include "core/surface/skinning.hpp"
 
 #include "core/surface/heat_weights.hpp"
+#include "core/surface/position_retarget.hpp"
 
 #include "sim/performer/performer.hpp"
 
@@ -198,6 +199,49 @@ TEST(Skinning, PerformerFollowsItsMotion) {
       }
     }
   }
+}
+
+// The live path: joint positions alone (what a marker solve gives), carried over by name from a
+// skeleton without end sites, pose the performer close to its true FK pose.
+TEST(Skinning, PositionsAlonePoseThePerformerCloseToItsMotion) {
+  sim::PerformerOptions o;
+  o.target_vertices = 1500;
+  const auto p = sim::make_performer(o);
+  const auto clip = sim::performer_motion(4.0, 30.0);
+  std::vector<std::string> solved_names;  // the joints a marker set solves: no end sites
+  std::vector<int> solved_index;
+  for (int j = 0; j < p.skeleton.size(); ++j) {
+    if (p.skeleton.joint(j).is_end_site) continue;
+    solved_names.push_back(p.skeleton.joint(j).name);
+    solved_index.push_back(j);
+  }
+  const surface::PositionRetarget map(p.skeleton, solved_names);
+  EXPECT_EQ(map.matched_joints(), static_cast<int>(solved_names.size()));
+  EXPECT_THROW(surface::PositionRetarget(p.skeleton, {"NoSuchJoint"}), std::invalid_argument);
+  surface::Skinner fk(p.skeleton, p.mesh.V, p.weights), live(p.skeleton, p.mesh.V, p.weights);
+  Eigen::MatrixXd Vfk, Vlive;
+  Eigen::MatrixX3d solved, mapped;
+  std::vector<Eigen::Affine3d> global;
+  double worst_mean = 0;
+  for (int t = 0; t < clip.frame_count(); t += 5) {
+    const auto P = motion::joint_positions(p.skeleton, clip.frame(t));
+    solved.resize(static_cast<Eigen::Index>(solved_index.size()), 3);
+    for (std::size_t k = 0; k < solved_index.size(); ++k)
+      solved.row(static_cast<Eigen::Index>(k)) = P.row(solved_index[k]);
+    motion::forward_kinematics(p.skeleton, clip.frame(t), global);
+    map.map(solved, global[0].linear(), mapped);
+    for (const int j : solved_index) ASSERT_LT((mapped.row(j) - P.row(j)).norm(), 1e-12);
+    fk.pose_from_frame(clip.frame(t));
+    fk.skin(Vfk);
+    live.pose_from_positions(global[0].linear(), mapped);
+    live.skin(Vlive);
+    ASSERT_TRUE(Vlive.allFinite());
+    const double mean = (Vlive - Vfk).rowwise().norm().mean();
+    worst_mean = std::max(worst_mean, mean);
+  }
+  // Without twist about the bone axes the skin differs a little (a few cm at the hands), never
+  // by a limb's width on average.
+  EXPECT_LT(worst_mean, 0.03);
 }
 
 TEST(HeatWeights, FollowTheNearestBoneAndBlendAtTheJoint) {
