@@ -1,9 +1,12 @@
 #!/usr/bin/env bash
 # Runs the libFuzzer targets of tests/fuzz, one after the other, each for a set time.
 #
-#   scripts/fuzz.sh [-t SECONDS] [-b BUILD_DIR] [--save] [TARGET...]
+#   scripts/fuzz.sh [-t SECONDS] [-b BUILD_DIR] [-s SEED] [--save] [TARGET...]
 #
 #   -t SECONDS   time per target (default $TOONSTAGE_FUZZ_TIME or 300; scripts/test.sh uses 20)
+#   -s SEED      libFuzzer's random seed (default 0 = a new one each run). scripts/test.sh fixes
+#                it, so the smoke in CI replays the mutation sequence a longer run with the same
+#                seed has already explored, and a red CI is a regression, not a lottery ticket.
 #   -b DIR       the clang build (default build-fuzz; configured and built here when needed)
 #   --save       copy every crash/timeout/oom input into tests/fuzz/regressions/<target>/
 #   TARGET       bvh c3d hub config api_json (default: every target the build has)
@@ -19,6 +22,7 @@ cd "$(dirname "$0")/.."
 root=$(pwd)
 
 seconds=${TOONSTAGE_FUZZ_TIME:-300}
+seed=0
 build=build-fuzz
 save=0
 targets=()
@@ -26,8 +30,9 @@ while [ $# -gt 0 ]; do
   case "$1" in
     -t) seconds=$2; shift 2 ;;
     -b) build=$2; shift 2 ;;
+    -s) seed=$2; shift 2 ;;
     --save) save=1; shift ;;
-    -h|--help) sed -n '2,17p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,20p' "$0"; exit 0 ;;
     -*) echo "fuzz.sh: unknown option $1" >&2; exit 2 ;;
     *) targets+=("$1"); shift ;;
   esac
@@ -118,7 +123,7 @@ for t in "${targets[@]}"; do
   # -malloc_limit_mb: no single allocation of a parser may be this large for inputs this small
   # (the "never allocates unbounded memory" rule); -timeout: a hang or quadratic blow-up fails.
   set +e
-  "$bin" "$corpus" "$seeds/$t" -max_total_time="$seconds" -max_len="${max_len[$t]}" \
+  "$bin" "$corpus" "$seeds/$t" -max_total_time="$seconds" -seed="$seed" -max_len="${max_len[$t]}" \
     -rss_limit_mb=2048 -malloc_limit_mb=512 -timeout=10 -print_final_stats=1 \
     -artifact_prefix="$art/" "${dict[@]}" >"$log" 2>&1
   rc=$?

@@ -69,5 +69,6 @@ if [ "${TOONSTAGE_SOAK:-0}" = 1 ]; then
 fi
 if [ "${TOONSTAGE_SKIP_FUZZ:-0}" != 1 ]; then
   echo "== fuzz smoke (20 s per target)"
-  TOONSTAGE_JOBS=$jobs bash scripts/fuzz.sh -t 20 -b build/fuzz
+  # A fixed seed: the same mutation sequence every run (see scripts/fuzz.sh -s).
+  TOONSTAGE_JOBS=$jobs bash scripts/fuzz.sh -t 20 -s 1 -b build/fuzz
 fi

@@ -229,7 +229,11 @@ MotionClip parse_bvh(std::string_view text, const std::string& name,
   } else {
     cur.fail("expected 'Time:'");
   }
-  if (!(clip.frame_time > 0.0)) cur.fail("Frame Time must be positive");
+  // A frame time outside a microsecond .. an hour is a damaged file, not a capture: the rate
+  // 1/frame_time and every time computed from it must stay meaningful downstream.
+  if (!(clip.frame_time >= kMinFrameTime && clip.frame_time <= kMaxFrameTime)) {
+    cur.fail("Frame Time must lie in [1e-6, 3600] seconds");
+  }
 
   // Data: one frame per non-blank line after the Frame Time line.
   const auto channels = static_cast<std::size_t>(clip.skeleton.channel_count());
@@ -425,8 +429,8 @@ BvhWriter::BvhWriter(const std::filesystem::path& path, const Skeleton& skeleton
                      const BvhWriteOptions& options)
     : path_(path), skeleton_(skeleton), options_(options) {
   check_writable(skeleton_);
-  if (!(frame_time > 0.0) || !std::isfinite(frame_time)) {
-    throw Error("BvhWriter: frame time must be positive");
+  if (!(frame_time >= kMinFrameTime && frame_time <= kMaxFrameTime)) {
+    throw Error("BvhWriter: frame time must lie in [1e-6, 3600] seconds");
   }
   out_.open(path, std::ios::binary | std::ios::trunc);
   if (!out_) throw Error("cannot write " + path.string());

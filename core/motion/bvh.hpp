@@ -26,6 +26,10 @@
 
 namespace toonstage::motion {
 
+// The frame times the reader and writer accept, in seconds (1 MHz .. one frame an hour).
+inline constexpr double kMinFrameTime = 1e-6;
+inline constexpr double kMaxFrameTime = 3600.0;
+
 struct BvhReadOptions {
   // Accept a data section whose line count differs from `Frames:` (a recording cut short);
   // the data lines win and a warning is logged. Off by default: a mismatch is an error.

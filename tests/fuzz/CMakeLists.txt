@@ -3,33 +3,12 @@
 # (regressions/<target>/ = crash reproducers, seeds/<target>/ = small project-made seeds) in the
 # normal unit suite. Seed corpora from ../shared/data are made by scripts/fuzz.sh, never stored.
 
-set(_fuzz_targets bvh hub config api_json)
+set(_fuzz_targets bvh c3d hub config api_json)
 set(_fuzz_deps_bvh toonstage_core_motion)
 set(_fuzz_deps_c3d toonstage_core_motion)
 set(_fuzz_deps_hub toonstage_drivers_markers)
 set(_fuzz_deps_config toonstage_host)
 set(_fuzz_deps_api_json toonstage_host)
-
-# The C3D reader and the daemon's auth helpers are built only once their sources are in the
-# libraries (they landed at different times); the targets follow what the libraries hold.
-get_target_property(_motion_sources toonstage_core_motion SOURCES)
-if("c3d.cpp" IN_LIST _motion_sources)
-  list(APPEND _fuzz_targets c3d)
-  set(_have_c3d TRUE)
-endif()
-get_target_property(_host_sources toonstage_host SOURCES)
-if("auth.cpp" IN_LIST _host_sources)
-  set(_have_auth TRUE)
-endif()
-
-function(toonstage_fuzz_defs target)
-  if(_have_c3d)
-    target_compile_definitions(${target} PRIVATE TOONSTAGE_FUZZ_HAVE_C3D)
-  endif()
-  if(_have_auth)
-    target_compile_definitions(${target} PRIVATE TOONSTAGE_FUZZ_HAVE_AUTH)
-  endif()
-endfunction()
 
 if(TOONSTAGE_FUZZ)
   foreach(t ${_fuzz_targets})
@@ -37,7 +16,6 @@ if(TOONSTAGE_FUZZ)
     target_include_directories(fuzz_${t} PRIVATE "${PROJECT_SOURCE_DIR}")
     target_link_libraries(fuzz_${t} PRIVATE toonstage_warnings ${_fuzz_deps_${t}})
     target_link_options(fuzz_${t} PRIVATE -fsanitize=fuzzer)
-    toonstage_fuzz_defs(fuzz_${t})
   endforeach()
   add_custom_target(fuzz_all)
   foreach(t ${_fuzz_targets})
@@ -56,5 +34,4 @@ if(TOONSTAGE_BUILD_TESTS)
   toonstage_test(fuzz_regression SOURCES ${_srcs} DEPS ${_deps} LABELS unit)
   target_compile_definitions(fuzz_regression PRIVATE TOONSTAGE_FUZZ_REGRESSION
                              TOONSTAGE_FUZZ_INPUTS_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
-  toonstage_fuzz_defs(fuzz_regression)
 endif()

@@ -11,11 +11,9 @@
 #include <string>
 #include <string_view>
 
+#include "firmware-host/daemon/auth.hpp"
 #include "firmware-host/daemon/config.hpp"
 #include "tests/fuzz/fuzz_target.hpp"
-#ifdef TOONSTAGE_FUZZ_HAVE_AUTH
-#include "firmware-host/daemon/auth.hpp"
-#endif
 
 namespace {
 
@@ -41,7 +39,6 @@ void params_put(const nlohmann::json& patch) {
   (void)toonstage::host::live_params_document(params).dump();
 }
 
-#ifdef TOONSTAGE_FUZZ_HAVE_AUTH
 void check_take_name(std::string_view name) {
   if (!toonstage::host::is_safe_take_name(name)) return;
   check(!name.empty() && name.size() <= 64, "take name length");
@@ -56,7 +53,6 @@ void takes_post(const nlohmann::json& body) {
     if (k == "name" && v.is_string()) check_take_name(v.get<std::string>());
   }
 }
-#endif
 
 }  // namespace
 
@@ -73,11 +69,8 @@ TOONSTAGE_FUZZ_TARGET(api_json) {
   }
   if (j.is_object()) {
     params_put(j);
-#ifdef TOONSTAGE_FUZZ_HAVE_AUTH
     takes_post(j);
-#endif
   }
-#ifdef TOONSTAGE_FUZZ_HAVE_AUTH
   check_take_name(body);
   const std::string token = "0123456789abcdef0123456789abcdef";
   if (toonstage::host::bearer_matches(body, token)) {
@@ -85,6 +78,5 @@ TOONSTAGE_FUZZ_TARGET(api_json) {
     check(body.find(token) != std::string::npos, "authorized without the token");
   }
   check(toonstage::host::bearer_matches("Bearer " + token, token), "the right token is refused");
-#endif
   return 0;
 }

@@ -15,7 +15,9 @@ using toonstage::fuzz::check;
 
 void check_clip(const toonstage::motion::MotionClip& clip) {
   check(clip.channels.cols() == clip.skeleton.channel_count(), "row width != channel_count");
-  check(clip.frame_time > 0.0 && clip.frame_time <= 1e300, "frame time not positive and finite");
+  check(clip.frame_time >= toonstage::motion::kMinFrameTime &&
+            clip.frame_time <= toonstage::motion::kMaxFrameTime,
+        "frame time outside the documented range");
   check(clip.skeleton.size() > 0, "accepted a clip without joints");
   for (const auto& j : clip.skeleton.joints()) {
     check(j.parent < clip.skeleton.size(), "parent index out of range");

@@ -19,9 +19,7 @@ extern "C" int toonstage_fuzz_bvh(const std::uint8_t*, std::size_t);
 extern "C" int toonstage_fuzz_hub(const std::uint8_t*, std::size_t);
 extern "C" int toonstage_fuzz_config(const std::uint8_t*, std::size_t);
 extern "C" int toonstage_fuzz_api_json(const std::uint8_t*, std::size_t);
-#ifdef TOONSTAGE_FUZZ_HAVE_C3D
 extern "C" int toonstage_fuzz_c3d(const std::uint8_t*, std::size_t);
-#endif
 
 namespace {
 
@@ -72,9 +70,7 @@ TEST_P(FuzzRegression, EveryStoredInputPasses) {
 const Target kTargets[] = {
     {"bvh", toonstage_fuzz_bvh},       {"hub", toonstage_fuzz_hub},
     {"config", toonstage_fuzz_config}, {"api_json", toonstage_fuzz_api_json},
-#ifdef TOONSTAGE_FUZZ_HAVE_C3D
     {"c3d", toonstage_fuzz_c3d},
-#endif
 };
 
 INSTANTIATE_TEST_SUITE_P(Targets, FuzzRegression, testing::ValuesIn(kTargets),

@@ -101,6 +101,8 @@ TEST(BvhReader, ReportsFileAndLineOnMalformedInput) {
   EXPECT_EQ(error_line(replace(ok, "Frames:\t2", "Frames:\t99999999999")), 30u);  // huge
   EXPECT_EQ(error_line(replace(ok, "Frames:\t2", "Frames:\t-2")), 26u);
   EXPECT_EQ(error_line(replace(ok, "Frame Time: 0.0083333333333333332", "Frame Time: 0")), 27u);
+  EXPECT_EQ(error_line(replace(ok, "Frame Time: 0.0083333333333333332", "Frame Time: 1e308")), 27u);
+  EXPECT_EQ(error_line(replace(ok, "Frame Time: 0.0083333333333333332", "Frame Time: 1e-9")), 27u);
   EXPECT_EQ(error_line(replace(ok, "MOTION", "MOTON")), 25u);
   EXPECT_EQ(error_line(""), 1u);
   EXPECT_EQ(error_line(replace(ok, "}\nMOTION", "MOTION")), 24u);  // missing brace
