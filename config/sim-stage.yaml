@@ -12,10 +12,10 @@ markers:
   dropout: 0.0
 
 cameras:                     # a ring of four simulated cameras looking at the performer
-  - {name: cam0, backend: sim, width: 640, height: 480, fps: 30}
-  - {name: cam1, backend: sim, width: 640, height: 480, fps: 30}
-  - {name: cam2, backend: sim, width: 640, height: 480, fps: 30}
-  - {name: cam3, backend: sim, width: 640, height: 480, fps: 30}
+  - {name: cam0, backend: sim, width: 640, height: 480, fps: 30, triggered: true}
+  - {name: cam1, backend: sim, width: 640, height: 480, fps: 30, triggered: true}
+  - {name: cam2, backend: sim, width: 640, height: 480, fps: 30, triggered: true}
+  - {name: cam3, backend: sim, width: 640, height: 480, fps: 30, triggered: true}
 
 sync:
   backend: sim

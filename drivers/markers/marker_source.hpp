@@ -11,6 +11,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "core/common/error.hpp"
 #include "core/stage/frames.hpp"
@@ -46,6 +47,9 @@ class MarkerSource {
   virtual void close() = 0;
   virtual Health health() const = 0;
   virtual DeviceInfo info() const = 0;
+  // The label of each marker id, when the source knows them (a file's POINT:LABELS). Empty:
+  // ids are indices into the marker set the source was configured with (the hub, the emulator).
+  virtual std::vector<std::string> labels() const { return {}; }
 };
 
 }  // namespace toonstage::drivers

@@ -13,6 +13,7 @@
 #include "core/appearance/camera.hpp"
 #include "firmware-host/cli/command.hpp"
 #include "firmware-host/daemon/config.hpp"
+#include "firmware-host/daemon/stage_devices.hpp"
 #include "sim/stage/device_factory.hpp"
 
 namespace {
@@ -22,68 +23,11 @@ namespace dr = toonstage::drivers;
 namespace sm = toonstage::sim;
 using toonstage::Status;
 
-// The daemon's config sections -> the factory's specs.
-sm::MarkerSourceSpec marker_spec(const toonstage::host::DaemonConfig& c) {
-  sm::MarkerSourceSpec s;
-  s.backend = c.markers.backend;
-  s.id = "markers";
-  s.device = c.markers.device;
-  if (!c.markers.file.empty()) s.file = c.resolve(c.markers.file);
-  if (!c.markers.marker_set.empty()) s.marker_set = c.resolve(c.markers.marker_set);
-  s.settings.rate_hz = c.markers.rate_hz;
-  s.loop = c.markers.loop;
-  s.emulator.noise_stddev_m = c.markers.noise_mm / 1000.0;
-  s.emulator.occlusion_prob = c.markers.dropout;
-  s.emulator.default_rate_hz = c.markers.rate_hz;
-  s.performer_seconds = c.performer.seconds;
-  return s;
-}
-
-sm::CameraSpec camera_spec(const toonstage::host::DaemonConfig& c, std::size_t i) {
-  const auto& cc = c.cameras[i];
-  sm::CameraSpec s;
-  s.backend = cc.backend;
-  s.id = cc.name;
-  s.device = cc.device;
-  s.settings.width = cc.width;
-  s.settings.height = cc.height;
-  s.settings.fps = cc.fps;
-  dr::parse_pixel_format(cc.pixel_format, &s.settings.format);  // validated by the config loader
-  s.ring_index = static_cast<int>(i);
-  s.ring_count = static_cast<int>(c.cameras.size());
-  return s;
-}
-
-sm::SyncSpec sync_spec(const toonstage::host::DaemonConfig& c) {
-  sm::SyncSpec s;
-  s.backend = c.sync.backend;
-  s.chip = c.sync.chip;
-  s.line = static_cast<unsigned>(c.sync.line);
-  s.settings.rate_hz = c.sync.rate_hz;
-  return s;
-}
-
-json health_json(const dr::Health& h) {
-  json counters = json::object();
-  for (const auto& [k, v] : h.counters) counters[k] = v;
-  return {{"state", dr::to_string(h.state)},
-          {"fps", h.fps},
-          {"frames", h.frames},
-          {"drops", h.drops},
-          {"errors", h.errors},
-          {"last_error", h.last_error},
-          {"counters", counters}};
-}
-
-json info_json(const dr::DeviceInfo& d) {
-  json details = json::object();
-  for (const auto& [k, v] : d.details) details[k] = v;
-  return {{"backend", d.backend},
-          {"model", d.model},
-          {"serial", d.serial},
-          {"firmware", d.firmware},
-          {"details", details}};
-}
+using toonstage::host::camera_spec;
+using toonstage::host::health_json;
+using toonstage::host::info_json;
+using toonstage::host::marker_spec;
+using toonstage::host::sync_spec;
 
 // Opens, streams for `seconds`, stops; fills `out`. Returns whether it worked.
 template <typename Device, typename Callback>

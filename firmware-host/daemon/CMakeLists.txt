@@ -21,6 +21,7 @@ set(_host_sources
   journal.cpp
   recorder.cpp
   notify.cpp
+  stage_devices.cpp
   pipeline.cpp
   daemon.cpp
   client.cpp
@@ -30,7 +31,7 @@ toonstage_library(toonstage_host
   SOURCES ${_host_sources}
   DEPS toonstage_core_common toonstage_core_stage toonstage_core_motion toonstage_core_filter
        toonstage_core_stretch toonstage_core_surface toonstage_core_appearance
-       toonstage_core_render toonstage_sim_performer yaml-cpp
+       toonstage_core_render toonstage_sim yaml-cpp
        nlohmann_json::nlohmann_json Threads::Threads opencv_core opencv_imgcodecs opencv_videoio
   PRIVATE_DEPS ZLIB::ZLIB PkgConfig::HTTPLIB PkgConfig::LIBLO PkgConfig::LIBSYSTEMD)
 

@@ -217,6 +217,21 @@ DaemonConfig parse_config(const std::string& text, const std::string& file,
   c.markers.loop = m.boolean("loop", c.markers.loop);
   c.markers.noise_mm = m.number("noise_mm", c.markers.noise_mm, 0.0, 50.0);
   c.markers.dropout = m.number("dropout", c.markers.dropout, 0.0, 0.9);
+  c.markers.up_axis = m.choice("up_axis", c.markers.up_axis, {"auto", "y", "z"});
+  {
+    auto f = m.section("faults");
+    auto& mf = c.markers.faults;
+    mf.unplug_every_s = f.number("unplug_every_s", mf.unplug_every_s, 0.0, 3600.0);
+    mf.unplug_s = f.number("unplug_s", mf.unplug_s, 0.05, 60.0);
+    mf.corrupt_ratio = f.number("corrupt_ratio", mf.corrupt_ratio, 0.0, 0.5);
+    mf.drop_ratio = f.number("drop_ratio", mf.drop_ratio, 0.0, 0.5);
+    mf.clock_drift_ppm = f.number("clock_drift_ppm", mf.clock_drift_ppm, -1000.0, 1000.0);
+    f.finish();
+    const bool any = mf.unplug_every_s > 0 || mf.corrupt_ratio > 0 || mf.drop_ratio > 0 ||
+                     mf.clock_drift_ppm != 0;
+    if (any && c.markers.backend != "hub-emulator")
+      m.fail("faults", "fault injection needs backend hub-emulator");
+  }
   if ((c.markers.backend == "c3d-playback" || c.markers.backend == "bvh-playback") &&
       c.markers.file.empty()) {
     m.fail("file", "backend " + c.markers.backend + " needs a file");
@@ -238,6 +253,14 @@ DaemonConfig parse_config(const std::string& text, const std::string& file,
     cc.pixel_format =
         cam.choice("pixel_format", cc.pixel_format, {"bgr8", "gray8", "yuyv", "mjpeg"});
     cc.triggered = cam.boolean("triggered", cc.triggered);
+    {
+      auto f = cam.section("faults");
+      cc.stall_at_s = f.number("stall_at_s", cc.stall_at_s, 0.0, 86400.0);
+      cc.stall_s = f.number("stall_s", cc.stall_s, 0.01, 600.0);
+      f.finish();
+      if (cc.stall_at_s > 0 && cc.backend != "sim")
+        cam.fail("faults", "fault injection needs backend sim");
+    }
     if (cc.backend == "v4l2" && cc.device.empty()) cam.fail("device", "v4l2 needs /dev/videoN");
     cam.finish();
     c.cameras.push_back(std::move(cc));

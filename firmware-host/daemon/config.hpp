@@ -56,8 +56,17 @@ struct MarkerSourceConfig {
   std::string marker_set;                // YAML marker set; "" = built-in CMU set
   double rate_hz = 120.0;
   bool loop = true;
-  double noise_mm = 0.5;  // emulator: positional noise
-  double dropout = 0.0;   // emulator: probability a marker is occluded per frame
+  double noise_mm = 0.5;         // emulator: positional noise
+  double dropout = 0.0;          // emulator: probability a marker is occluded per frame
+  std::string up_axis = "auto";  // auto | y | z: the source's vertical axis (auto: z for C3D)
+  // Emulator fault injection (the soak): unplug/replug, corrupted and dropped packets, drift.
+  struct Faults {
+    double unplug_every_s = 0.0;  // 0 = never
+    double unplug_s = 1.0;        // how long each unplug lasts
+    double corrupt_ratio = 0.0;   // share of packets with a flipped bit (the CRC catches it)
+    double drop_ratio = 0.0;      // share of packets never sent
+    double clock_drift_ppm = 0.0;
+  } faults;
 };
 
 struct CameraConfig {
@@ -69,7 +78,10 @@ struct CameraConfig {
   int height = 480;
   double fps = 30.0;
   std::string pixel_format = "bgr8";  // bgr8 | gray8 | yuyv | mjpeg
-  bool triggered = true;              // exposes on the sync line
+  bool triggered = false;             // exposes on the sync line's edges (else free-running)
+  // sim: fault injection (the soak): no frames for stall_s from stall_at_s after start.
+  double stall_at_s = 0.0;  // 0 = never
+  double stall_s = 2.0;
 };
 
 struct SyncConfig {

@@ -1,6 +1,7 @@
 #include "firmware-host/daemon/monitor_server.hpp"
 
 #include <chrono>
+#include <map>
 
 #include "core/common/log.hpp"
 #include "core/stage/frames.hpp"
@@ -45,6 +46,10 @@ struct MonitorServer::Impl {
   std::atomic<std::size_t> streaming{0};
   std::atomic<std::uint64_t> requests{0}, unauthorized{0}, bad_requests{0}, rejected{0};
   std::atomic<bool> stopping{false};
+  // The handlers of the methods cpp-httplib 0.11 reads a request body for, by "METHOD /path":
+  // the pre-routing handler dispatches a request without Content-Length or Transfer-Encoding
+  // here itself (see start()).
+  std::map<std::string, httplib::Server::Handler> body_routes;
 };
 
 MonitorServer::MonitorServer(MonitorOptions options, MonitorHandlers handlers)
@@ -74,9 +79,24 @@ Status MonitorServer::start() {
   const std::size_t workers = opt.max_clients * 2 + 4;
   svr.new_task_queue = [workers] { return new httplib::ThreadPool(workers); };
   svr.set_default_headers({{"X-Content-Type-Options", "nosniff"}, {"Cache-Control", "no-store"}});
-  svr.set_pre_routing_handler([impl](const httplib::Request&, httplib::Response&) {
+  // A request without Content-Length or Transfer-Encoding has no body (RFC 9112 6.3), but
+  // cpp-httplib 0.11 reads a POST/PUT/PATCH/DELETE body "until the connection closes" then: a
+  // plain `curl -X POST .../api/takes/stop` waited out the 5 s read timeout and got 400, so the
+  // take never stopped (the soak's leftover recorder thread and file). Such requests are
+  // dispatched here, with their empty body, before httplib tries to read one.
+  svr.set_pre_routing_handler([impl](const httplib::Request& req, httplib::Response& res) {
     impl->requests.fetch_add(1, std::memory_order_relaxed);
-    return httplib::Server::HandlerResponse::Unhandled;
+    const bool body_method = req.method == "POST" || req.method == "PUT" || req.method == "PATCH" ||
+                             req.method == "DELETE" || req.method == "PRI";
+    if (!body_method || req.has_header("Content-Length") || req.has_header("Transfer-Encoding"))
+      return httplib::Server::HandlerResponse::Unhandled;
+    const auto it = impl->body_routes.find(req.method + " " + req.path);
+    if (it == impl->body_routes.end()) {
+      res.status = 404;  // the error handler writes the body
+    } else {
+      it->second(req, res);
+    }
+    return httplib::Server::HandlerResponse::Handled;
   });
   svr.set_error_handler([](const httplib::Request&, httplib::Response& res) {
     if (res.body.empty()) {
@@ -144,6 +164,16 @@ Status MonitorServer::start() {
     return false;
   };
 
+  // Routes with a request body, also reachable without one (the pre-routing handler above).
+  auto put = [&svr, impl](const std::string& path, httplib::Server::Handler handler) {
+    impl->body_routes["PUT " + path] = handler;
+    svr.Put(path, std::move(handler));
+  };
+  auto post = [&svr, impl](const std::string& path, httplib::Server::Handler handler) {
+    impl->body_routes["POST " + path] = handler;
+    svr.Post(path, std::move(handler));
+  };
+
   svr.Get("/", [](const httplib::Request&, httplib::Response& res) {
     res.set_content(monitor_page_html(), "text/html; charset=utf-8");
   });
@@ -155,16 +185,32 @@ Status MonitorServer::start() {
       impl->streaming.fetch_sub(1);
       return error_reply(res, 503, "too many streaming clients");
     }
+    // A viewer that leaves is only noticed when a write to its socket fails. While no frame is
+    // published (a stalled camera or renderer) nothing was written, so a viewer that left then
+    // kept its worker, its socket and its streaming slot until the next frame, or for good.
+    // After a second without a frame the last part is sent again (a repeat of the picture on
+    // screen; before the first part, a CRLF of multipart preamble, which readers ignore).
+    struct MjpegState {
+      Message last;
+      int idle = 0;
+    };
+    auto state = std::make_shared<MjpegState>();
     res.set_chunked_content_provider(
         std::string("multipart/x-mixed-replace; boundary=") + kBoundary,
-        [impl, sub](std::size_t, httplib::DataSink& sink) {
-          auto m = sub->queue().pop(500ms);
+        [impl, sub, state](std::size_t, httplib::DataSink& sink) {
+          auto m = sub->queue().pop(250ms);
           if (!m) {
             if (sub->queue().closed() || impl->stopping) {
               sink.done();
+              return true;
             }
-            return true;
+            if (++state->idle < 4) return true;
+            state->idle = 0;
+            if (!state->last) return sink.write("\r\n", 2);
+            return sink.write(state->last->data(), state->last->size());
           }
+          state->idle = 0;
+          state->last = *m;
           return sink.write((*m)->data(), (*m)->size());
         },
         [impl](bool) { impl->streaming.fetch_sub(1); });
@@ -226,53 +272,52 @@ Status MonitorServer::start() {
     if (!h.params) return error_reply(res, 503, "parameters unavailable");
     json_reply(res, 200, h.params());
   });
-  svr.Put("/api/params",
-          [&h, authorized, json_body, impl](const httplib::Request& req, httplib::Response& res) {
-            if (!authorized(req, res)) return;
-            nlohmann::json patch;
-            if (!json_body(req, res, &patch, false)) return;
-            if (!h.set_params) return error_reply(res, 503, "parameters unavailable");
-            std::string err;
-            if (!h.set_params(patch, &err)) {
-              impl->bad_requests.fetch_add(1, std::memory_order_relaxed);
-              return error_reply(res, 422, err);
-            }
-            json_reply(res, 200, h.params ? h.params() : nlohmann::json::object());
-          });
+  put("/api/params",
+      [&h, authorized, json_body, impl](const httplib::Request& req, httplib::Response& res) {
+        if (!authorized(req, res)) return;
+        nlohmann::json patch;
+        if (!json_body(req, res, &patch, false)) return;
+        if (!h.set_params) return error_reply(res, 503, "parameters unavailable");
+        std::string err;
+        if (!h.set_params(patch, &err)) {
+          impl->bad_requests.fetch_add(1, std::memory_order_relaxed);
+          return error_reply(res, 422, err);
+        }
+        json_reply(res, 200, h.params ? h.params() : nlohmann::json::object());
+      });
   svr.Get("/api/takes", [&h](const httplib::Request&, httplib::Response& res) {
     if (!h.takes) return error_reply(res, 503, "recorder unavailable");
     json_reply(res, 200, h.takes());
   });
-  svr.Post("/api/takes", [&h, authorized, json_body](const httplib::Request& req,
-                                                     httplib::Response& res) {
+  post("/api/takes",
+       [&h, authorized, json_body](const httplib::Request& req, httplib::Response& res) {
+         if (!authorized(req, res)) return;
+         nlohmann::json body;
+         if (!json_body(req, res, &body, true)) return;
+         std::string name;
+         for (const auto& [k, v] : body.items()) {
+           if (k != "name") return error_reply(res, 422, "unknown field '" + k + "' (only 'name')");
+           if (!v.is_string()) return error_reply(res, 422, "'name' must be a string");
+           name = v.get<std::string>();
+         }
+         if (!name.empty() && !is_safe_take_name(name)) {
+           return error_reply(
+               res, 422, "take names are 1-64 characters of [A-Za-z0-9._-], not starting with '.'");
+         }
+         if (!h.start_take) return error_reply(res, 503, "recorder unavailable");
+         nlohmann::json out;
+         const Status s = h.start_take(name, &out);
+         if (!s) return error_reply(res, http_status(s), s.message());
+         json_reply(res, 201, out);
+       });
+  post("/api/takes/stop", [&h, authorized](const httplib::Request& req, httplib::Response& res) {
     if (!authorized(req, res)) return;
-    nlohmann::json body;
-    if (!json_body(req, res, &body, true)) return;
-    std::string name;
-    for (const auto& [k, v] : body.items()) {
-      if (k != "name") return error_reply(res, 422, "unknown field '" + k + "' (only 'name')");
-      if (!v.is_string()) return error_reply(res, 422, "'name' must be a string");
-      name = v.get<std::string>();
-    }
-    if (!name.empty() && !is_safe_take_name(name)) {
-      return error_reply(res, 422,
-                         "take names are 1-64 characters of [A-Za-z0-9._-], not starting with '.'");
-    }
-    if (!h.start_take) return error_reply(res, 503, "recorder unavailable");
+    if (!h.stop_take) return error_reply(res, 503, "recorder unavailable");
     nlohmann::json out;
-    const Status s = h.start_take(name, &out);
+    const Status s = h.stop_take(&out);
     if (!s) return error_reply(res, http_status(s), s.message());
-    json_reply(res, 201, out);
+    json_reply(res, 200, out);
   });
-  svr.Post("/api/takes/stop",
-           [&h, authorized](const httplib::Request& req, httplib::Response& res) {
-             if (!authorized(req, res)) return;
-             if (!h.stop_take) return error_reply(res, 503, "recorder unavailable");
-             nlohmann::json out;
-             const Status s = h.stop_take(&out);
-             if (!s) return error_reply(res, http_status(s), s.message());
-             json_reply(res, 200, out);
-           });
 
   if (opt.port == 0) {
     port_ = svr.bind_to_any_port(opt.bind);

@@ -3,23 +3,30 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include <time.h>
-
+#include <algorithm>
 #include <condition_variable>
 #include <deque>
-#include <random>
+#include <optional>
 #include <sstream>
 
 #include "core/appearance/camera.hpp"
+#include "core/appearance/depth_raster.hpp"
+#include "core/appearance/diffusion_contraction.hpp"
+#include "core/appearance/projective_colour.hpp"
 #include "core/common/log.hpp"
 #include "core/filter/motion_filter.hpp"
 #include "core/motion/bvh.hpp"
+#include "core/motion/marker_set.hpp"
 #include "core/render/toon_map.hpp"
 #include "core/render/toon_renderer.hpp"
+#include "core/stage/synchroniser.hpp"
 #include "core/stretch/stretch_solver.hpp"
+#include "core/surface/mesh.hpp"
+#include "core/surface/position_retarget.hpp"
 #include "core/surface/skinning.hpp"
 #include "firmware-host/daemon/monitor_server.hpp"
 #include "firmware-host/daemon/osc_sender.hpp"
+#include "firmware-host/daemon/stage_devices.hpp"
 #include "sim/performer/performer.hpp"
 
 namespace toonstage::host {
@@ -53,6 +60,7 @@ struct PipelineFrame {
   Eigen::MatrixX3d stretched;         // #J x 3 stretched joint positions
   Eigen::MatrixX4d rotations;         // #J x 4 global rotations (w x y z)
   std::vector<double> take_channels;  // BVH channels of the stretchable take skeleton
+  Eigen::Matrix3d root_rotation = Eigen::Matrix3d::Identity();  // rigid fit of the root
   double lookahead_s = 0;
 };
 
@@ -63,14 +71,30 @@ struct RenderJob {
   std::vector<double> filtered;
   Eigen::MatrixX3d stretched;
   surface::TriMesh mesh;  // skinned
+  Eigen::Matrix3d root_rotation = Eigen::Matrix3d::Identity();
   std::shared_ptr<const std::string> jpeg;
   double lookahead_s = 0;
 };
 
+// What arrives from the drivers' threads: one of the three.
+struct IngestItem {
+  std::shared_ptr<const stage::MarkerFrame> markers;
+  std::shared_ptr<const stage::CameraFrame> camera;
+  std::optional<stage::SyncPulse> sync;
+};
+
+// One synchronised instant for the colour branch: the captured (unfiltered) pose and the camera
+// frames that matched it.
+struct ColourJob {
+  Eigen::MatrixX3d positions;
+  Eigen::Matrix3d root_rotation = Eigen::Matrix3d::Identity();
+  std::vector<std::shared_ptr<const stage::CameraFrame>> cameras;
+};
+
 namespace {
 
-const std::vector<std::string> kStages = {"source",  "solve",  "filter", "stretch", "pose_out",
-                                          "surface", "render", "encode", "toon_out"};
+const std::vector<std::string> kStages = {"solve",  "filter", "stretch", "pose_out", "surface",
+                                          "colour", "render", "encode",  "toon_out"};
 
 filter::CartoonFilterParams filter_params(const LiveParams& p) {
   filter::CartoonFilterParams f;
@@ -89,14 +113,6 @@ render::ToonMap toon_map_of(const LiveParams& p) {
                    static_cast<int>(v & 255)});
   }
   return render::make_toon_map(rgb, "config");
-}
-
-void sleep_until_ns(Nanos t) {
-  timespec ts{};
-  ts.tv_sec = static_cast<time_t>(t / 1'000'000'000);
-  ts.tv_nsec = static_cast<long>(t % 1'000'000'000);
-  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
-  }
 }
 
 // Limb ends stretched away from their anchors (the squash-and-stretch constraints q_l).
@@ -131,32 +147,49 @@ void push_waiting(Q& q, T item, const std::atomic<bool>& stopping) {
 
 struct Pipeline::Impl {
   explicit Impl(std::size_t depth)
-      : q_solve(depth),
+      : q_ingest(depth * 16),
         q_filter(depth),
         q_stretch(depth),
         q_pose(depth),
         q_surface(2),
         q_render(2),
-        q_toon(depth) {}
-  BoundedQueue<FramePtr> q_solve, q_filter, q_stretch, q_pose;
+        q_toon(depth),
+        q_colour(2) {}
+  BoundedQueue<IngestItem> q_ingest;
+  BoundedQueue<FramePtr> q_filter, q_stretch, q_pose;
   BoundedQueue<RenderPtr> q_surface, q_render, q_toon;
+  BoundedQueue<std::shared_ptr<ColourJob>> q_colour;
   std::map<std::string, std::unique_ptr<LatencyStats>> stage_stats;
   LatencyStats capture_to_sent{4096}, added_latency{4096}, toon_capture_to_sent{1024};
+  std::unique_ptr<StageDevices> devices;
+  double rate_hz = 120.0;
+  bool z_up = false;
+  // Markers -> skeleton: the marker set, the position skeleton of its hierarchy (skeleton_),
+  // and the source's marker ids mapped to set indices.
+  motion::MarkerSet marker_set;
+  std::unique_ptr<motion::MarkerBinding> binding;
+  std::vector<int> set_index_of_id;  // empty: ids are set indices
+  // The template character (skinning, colour, render) and how solved joints map onto it.
   sim::Performer performer;
-  motion::MotionClip clip;
+  std::unique_ptr<surface::PositionRetarget> retarget;
   motion::Skeleton take_skeleton;
   std::vector<std::string> names;
   std::vector<int> parents;
-  // Source health.
-  std::atomic<std::uint64_t> source_frames{0}, filter_skipped{0};
-  std::atomic<double> source_fps{0};
+  // Ingest health.
+  std::atomic<std::uint64_t> marker_frames{0}, camera_frames{0}, sync_pulses{0};
+  std::atomic<std::uint64_t> filter_skipped{0}, colour_frames{0}, colour_errors{0};
   std::atomic<std::uint64_t> render_errors{0}, osc_errors{0}, render_deferred{0};
+  std::atomic<std::uint64_t> sync_stage_frames{0}, sync_frames_with_cameras{0};
   mutable std::mutex jpeg_mutex;
   std::shared_ptr<const std::string> latest_jpeg;
+  // rho (paper §4.2) after diffusion-contraction, published by the colour thread.
+  mutable std::mutex rho_mutex;
+  std::shared_ptr<const Eigen::MatrixXf> rho;
   std::string renderer_name = "none";
   std::atomic<int> finished_threads{0};
-  // The render thread's EGL set-up takes ~1 s on llvmpipe; the source waits for it so that the
-  // start-up never shows up as dropped frames.
+  int thread_count = 0;
+  // The render thread's EGL set-up takes ~1 s on llvmpipe; the devices start after it so that
+  // the start-up never shows up as dropped frames.
   std::mutex ready_mutex;
   std::condition_variable ready_cv;
   bool render_ready = false;
@@ -196,20 +229,27 @@ std::vector<std::string> Pipeline::joint_names() const {
 Status Pipeline::start() {
   auto logger = log::get("pipeline");
   if (running_) return {Status::Code::kBusy, "pipeline already running"};
-  if (config_.markers.backend != "hub-emulator") {
-    // The drivers' factory (sim/devices) is what turns the other backends into sources.
-    return {Status::Code::kUnsupported,
-            "markers.backend '" + config_.markers.backend +
-                "': this build's pipeline has no driver for it yet (only the simulated stage)"};
-  }
+  // Markers -> skeleton: the marker set and the position skeleton of its hierarchy.
   try {
-    sim::PerformerOptions po;
-    impl_->performer = sim::make_performer(po);
-    impl_->clip = sim::performer_motion(config_.performer.seconds, config_.markers.rate_hz);
+    impl_->marker_set = config_.markers.marker_set.empty()
+                            ? motion::cmu31_marker_set()
+                            : motion::load_marker_set(config_.resolve(config_.markers.marker_set));
+    skeleton_ = motion::skeleton_from_hierarchy(impl_->marker_set);
+    impl_->binding = std::make_unique<motion::MarkerBinding>(
+        motion::bind_marker_set(impl_->marker_set, skeleton_, 1.0));
   } catch (const std::exception& e) {
-    return {Status::Code::kInternal, std::string("performer: ") + e.what()};
+    return {Status::Code::kInvalidArgument, std::string("marker set: ") + e.what()};
   }
-  skeleton_ = impl_->clip.skeleton;
+  // The template character: the procedural performer (skinning, colour and render).
+  try {
+    impl_->performer = sim::make_performer(sim::PerformerOptions{});
+    std::vector<std::string> solved;
+    for (const auto& j : skeleton_.joints()) solved.push_back(j.name);
+    impl_->retarget =
+        std::make_unique<surface::PositionRetarget>(impl_->performer.skeleton, solved);
+  } catch (const std::exception& e) {
+    return {Status::Code::kInternal, std::string("template character: ") + e.what()};
+  }
   impl_->take_skeleton = motion::stretchable_skeleton(skeleton_);
   impl_->names.clear();
   impl_->parents.clear();
@@ -217,14 +257,44 @@ Status Pipeline::start() {
     impl_->names.push_back(j.is_end_site ? skeleton_.joint(j.parent).name + "_End" : j.name);
     impl_->parents.push_back(j.parent);
   }
-  logger->info("simulated stage: procedural performer ({} vertices, {} joints), {} Hz poses",
-               impl_->performer.mesh.vertex_count(), skeleton_.size(), config_.markers.rate_hz);
+
+  // The devices, through the drivers' factory.
+  StageDevices::Options dopt;
+  dopt.realtime = options_.realtime;
+  dopt.max_frames = options_.max_frames > 0 ? static_cast<std::uint64_t>(options_.max_frames) : 0;
+  impl_->devices = std::make_unique<StageDevices>(config_, dopt);
+  if (Status s = impl_->devices->open(); !s) {
+    impl_->devices.reset();
+    return s;
+  }
+  impl_->rate_hz = impl_->devices->marker_rate_hz();
+  impl_->z_up = config_.markers.up_axis == "z" ||
+                (config_.markers.up_axis == "auto" && config_.markers.backend == "c3d-playback");
+  impl_->set_index_of_id.clear();
+  if (const auto labels = impl_->devices->marker_labels(); !labels.empty()) {
+    impl_->set_index_of_id = motion::match_labels(impl_->marker_set, labels);
+    const auto found = std::count_if(impl_->set_index_of_id.begin(), impl_->set_index_of_id.end(),
+                                     [](int k) { return k >= 0; });
+    logger->info("markers: {} of the source's {} labels are in marker set '{}' ({} markers)", found,
+                 labels.size(), impl_->marker_set.name, impl_->marker_set.markers.size());
+    if (found == 0) {
+      impl_->devices->stop();
+      impl_->devices.reset();
+      return {Status::Code::kInvalidArgument,
+              "markers: none of the source's labels is in marker set '" + impl_->marker_set.name +
+                  "' (set markers.marker_set to the file's set)"};
+    }
+  }
   logger->info(
-      "solve: the marker set solver is not in this build; the sim source delivers the "
-      "performer's pose with virtual markers at the joint centres");
+      "stage '{}': {} markers at {} Hz -> {} joints ({}), template {} vertices, {} cameras",
+      config_.stage_name, config_.markers.backend, impl_->rate_hz, skeleton_.size(),
+      impl_->marker_set.name, impl_->performer.mesh.vertex_count(),
+      impl_->devices->camera_ids().size());
+
   stopping_ = false;
   source_done_ = false;
   running_ = true;
+  impl_->finished_threads = 0;
   if (options_.render) {
     threads_.emplace_back([this] { run_render(); });
     std::unique_lock lock(impl_->ready_mutex);
@@ -236,132 +306,202 @@ Status Pipeline::start() {
   threads_.emplace_back([this] { run_pose_output(); });
   if (options_.render) {
     threads_.emplace_back([this] { run_surface(); });
+    threads_.emplace_back([this] { run_colour(); });
     threads_.emplace_back([this] { run_toon_output(); });
   }
-  threads_.emplace_back([this] { run_source(); });
+  impl_->thread_count = static_cast<int>(threads_.size());
+
+  // Driver callbacks only hand the sample on. In real time a full ingest queue drops its oldest
+  // item (counted); the as-fast-as-possible harness waits instead, which back-pressures the
+  // source through its transport.
+  auto hand_on = [this](IngestItem item) {
+    if (options_.realtime) {
+      impl_->q_ingest.push(std::move(item));
+    } else {
+      push_waiting(impl_->q_ingest, std::move(item), stopping_);
+    }
+  };
+  StageDevices::Callbacks cb;
+  cb.markers = [this, hand_on](std::shared_ptr<const stage::MarkerFrame> f) {
+    impl_->marker_frames.fetch_add(1, std::memory_order_relaxed);
+    hand_on({std::move(f), nullptr, std::nullopt});
+  };
+  cb.camera = [this](std::shared_ptr<const stage::CameraFrame> f) {
+    impl_->camera_frames.fetch_add(1, std::memory_order_relaxed);
+    impl_->q_ingest.push({nullptr, std::move(f), std::nullopt});  // never waits: colour only
+  };
+  cb.sync = [this](const stage::SyncPulse& p) {
+    impl_->sync_pulses.fetch_add(1, std::memory_order_relaxed);
+    impl_->q_ingest.push({nullptr, nullptr, p});
+  };
+  if (Status s = impl_->devices->start(std::move(cb)); !s) {
+    stop();
+    return s;
+  }
   return Status::ok();
 }
 
 void Pipeline::stop() {
   if (!running_.exchange(false)) return;
   stopping_ = true;
-  for (auto* q : {&impl_->q_solve, &impl_->q_filter, &impl_->q_stretch, &impl_->q_pose}) q->close();
+  if (impl_->devices) impl_->devices->stop();  // no callback runs after this
+  impl_->q_ingest.close();
+  for (auto* q : {&impl_->q_filter, &impl_->q_stretch, &impl_->q_pose}) q->close();
   for (auto* q : {&impl_->q_surface, &impl_->q_render, &impl_->q_toon}) q->close();
+  impl_->q_colour.close();
   for (auto& t : threads_) t.join();
   threads_.clear();
 }
 
 bool Pipeline::finished() const {
-  const int expected = options_.render ? 8 : 5;
-  return impl_->finished_threads.load() >= expected;
-}
-
-void Pipeline::run_source() {
-  const double rate = config_.markers.rate_hz;
-  const Nanos period = static_cast<Nanos>(1e9 / rate);
-  const auto& clip = impl_->clip;
-  const int n = clip.frame_count();
-  std::mt19937 rng(config_.performer.seed);
-  std::normal_distribution<float> noise(0.0f, static_cast<float>(config_.markers.noise_mm * 1e-3));
-  std::uniform_real_distribution<double> uni(0.0, 1.0);
-  // Latency test event (performer.step_m): the root jumps along x at known frames, so a
-  // harness can find the step in the outputs (scripts/latency.sh).
-  int step_channel = -1;
-  std::uint64_t step_frames = 0;
-  if (config_.performer.step_m != 0.0 && skeleton_.size() > 0) {
-    const auto& root = skeleton_.joint(0);
-    for (std::size_t c = 0; c < root.channels.size(); ++c)
-      if (root.channels[c] == motion::Channel::kXposition)
-        step_channel = root.first_channel + static_cast<int>(c);
-    step_frames = static_cast<std::uint64_t>(
-        std::max(1.0, std::round(config_.performer.step_interval_s * rate)));
-  }
-  Nanos t0 = monotonic_now_ns();
-  Nanos window_start = t0;
-  std::uint64_t window_frames = 0;
-  for (std::uint64_t i = 0; !stopping_; ++i) {
-    if (options_.max_frames >= 0 && static_cast<std::int64_t>(i) >= options_.max_frames) break;
-    const Nanos due = t0 + static_cast<Nanos>(i) * period;
-    if (options_.realtime) sleep_until_ns(due);
-    if (stopping_) break;
-    const Nanos start = monotonic_now_ns();
-    auto f = std::make_shared<PipelineFrame>();
-    f->index = i;
-    f->stamps.capture = options_.realtime ? due : start;
-    const auto row = clip.frame(static_cast<int>(i % static_cast<std::uint64_t>(n)));
-    f->channels.assign(row.begin(), row.end());
-    if (step_channel >= 0 && (i / step_frames) % 2 == 1)
-      f->channels[static_cast<std::size_t>(step_channel)] += config_.performer.step_m;
-    // Virtual markers at the joint centres (what a marker solve would reproduce), with noise
-    // and occlusion as configured.
-    auto mf = std::make_shared<stage::MarkerFrame>();
-    mf->source = "sim-performer";
-    mf->sequence = i;
-    mf->device_time_us = (f->stamps.capture - t0) / 1000;
-    const Eigen::MatrixX3d P = motion::joint_positions(skeleton_, f->channels);
-    mf->markers.resize(static_cast<std::size_t>(P.rows()));
-    for (Eigen::Index j = 0; j < P.rows(); ++j) {
-      auto& m = mf->markers[static_cast<std::size_t>(j)];
-      m.id = static_cast<std::uint32_t>(j);
-      m.position =
-          P.row(j).cast<float>().transpose() + Eigen::Vector3f(noise(rng), noise(rng), noise(rng));
-      m.residual = uni(rng) < config_.markers.dropout ? -1.0f : 0.0f;
-    }
-    const Nanos now = monotonic_now_ns();
-    f->stamps.receipt = now;
-    mf->host_receipt_ns = now;
-    f->markers = std::move(mf);
-    if (options_.realtime) {
-      impl_->q_solve.push(std::move(f));
-    } else {
-      // As fast as the pipeline goes: keep the in-flight frames under one queue's depth.
-      while (!stopping_ && impl_->q_solve.counters().depth + impl_->q_filter.counters().depth +
-                                   impl_->q_stretch.counters().depth +
-                                   impl_->q_pose.counters().depth >=
-                               impl_->q_solve.counters().capacity) {
-        std::this_thread::sleep_for(50us);
-      }
-      impl_->q_solve.push(std::move(f));
-    }
-    impl_->source_frames.fetch_add(1, std::memory_order_relaxed);
-    time_stage("source", start, now);
-    ++window_frames;
-    if (now - window_start >= 500'000'000) {  // rate over half-second windows
-      impl_->source_fps.store(static_cast<double>(window_frames) * 1e9 /
-                              static_cast<double>(now - window_start));
-      window_start = now;
-      window_frames = 0;
-    }
-  }
-  source_done_ = true;
-  impl_->q_solve.close();
-  impl_->finished_threads.fetch_add(1);
+  return impl_->thread_count > 0 && impl_->finished_threads.load() >= impl_->thread_count;
 }
 
 void Pipeline::run_solve() {
   auto logger = log::get("pipeline");
-  logger->info("synchronise: no camera drivers in this build, marker frames pass through");
-  while (true) {
-    auto f = impl_->q_solve.pop(200ms);
-    if (!f) {
-      if (impl_->q_solve.closed()) break;
-      continue;
-    }
+  const auto& set = impl_->marker_set;
+  const auto n_markers = static_cast<Eigen::Index>(set.markers.size());
+  const auto& camera_ids = impl_->devices->camera_ids();
+  // The pose path never waits for cameras: a synchroniser without cameras maps the marker clock
+  // to the host clock and emits each frame at once. The colour branch has its own, which holds a
+  // marker frame until its camera frames are in (or max_wait).
+  stage::SynchroniserOptions pose_opt;
+  stage::Synchroniser pose_sync(pose_opt);
+  stage::SynchroniserOptions colour_opt;
+  colour_opt.cameras = camera_ids;
+  for (const auto& cc : config_.cameras) {
+    // Sim and V4L2 timestamps are CLOCK_MONOTONIC already; GigE Vision cameras have their own.
+    colour_opt.camera_clocks.push_back({cc.backend != "aravis", 0});
+  }
+  colour_opt.match_tolerance_ns = static_cast<Nanos>(config_.pipeline.max_skew_ms * 1e6);
+  colour_opt.max_wait_ns = std::max<Nanos>(
+      colour_opt.match_tolerance_ns * 3,
+      static_cast<Nanos>(
+          2e9 / std::max(1.0, config_.cameras.empty() ? 30.0 : config_.cameras.front().fps)));
+  stage::Synchroniser colour_sync(colour_opt);
+  const bool colour = options_.render && !camera_ids.empty();
+  // The captured poses by marker sequence, until the colour synchroniser emits their instant.
+  std::deque<std::pair<std::uint64_t, std::pair<Eigen::MatrixX3d, Eigen::Matrix3d>>> recent;
+
+  motion::MarkerSolver solver(*impl_->binding);
+  Eigen::MatrixX3d M(n_markers, 3);
+  std::vector<std::uint8_t> valid(static_cast<std::size_t>(n_markers));
+  motion::JointSolution sol;
+  const int root = 0;
+  std::uint64_t frames_in = 0;
+  Nanos last_marker = 0;
+  bool logged_unsolved = false;
+
+  auto solve_frame = [&](const stage::StageFrame& sf, Nanos now) {
     const Nanos t0 = monotonic_now_ns();
-    (*f)->stamps.synchronised = t0;
+    const auto& mf = *sf.markers;
+    M.setZero();
+    std::fill(valid.begin(), valid.end(), 0);
+    for (const auto& m : mf.markers) {
+      int k = static_cast<int>(m.id);
+      if (!impl_->set_index_of_id.empty())
+        k = m.id < impl_->set_index_of_id.size() ? impl_->set_index_of_id[m.id] : -1;
+      if (k < 0 || k >= n_markers || !m.valid()) continue;
+      const Eigen::Vector3d p = m.position.cast<double>();
+      M.row(k) = impl_->z_up ? Eigen::RowVector3d(p.x(), p.z(), -p.y()) : p.transpose();
+      valid[static_cast<std::size_t>(k)] = 1;
+    }
+    solver.solve(M, valid, sol);
+    // A joint the set cannot solve (no markers, or lost for longer than max_gap_frames) sits on
+    // its parent: a zero-length bone, never a limb flung to the origin.
+    int unsolved = 0;
+    for (int j = 0; j < skeleton_.size(); ++j) {
+      const auto st = sol.state[static_cast<std::size_t>(j)];
+      if (st != motion::JointState::kUnsolved && st != motion::JointState::kMissing) continue;
+      ++unsolved;
+      const int par = skeleton_.joint(j).parent;
+      if (par >= 0) {
+        sol.positions.row(j) = sol.positions.row(par);
+      } else {
+        Eigen::RowVector3d c = Eigen::RowVector3d::Zero();
+        int count = 0;
+        for (Eigen::Index k = 0; k < n_markers; ++k)
+          if (valid[static_cast<std::size_t>(k)]) c += M.row(k), ++count;
+        sol.positions.row(j) = count ? Eigen::RowVector3d(c / count) : c;
+      }
+    }
+    if (unsolved > 0 && !logged_unsolved) {
+      logger->warn("markers: {} of {} joints have no markers in this frame (held on the parent)",
+                   unsolved, skeleton_.size());
+      logged_unsolved = true;
+    }
+    auto f = std::make_shared<PipelineFrame>();
+    f->index = mf.sequence;
+    f->stamps.capture = sf.capture_time_ns;
+    f->stamps.receipt = mf.host_receipt_ns;
+    f->stamps.synchronised = now;
+    f->markers = sf.markers;
+    f->channels = motion::hierarchy_frame(skeleton_, sol.positions);
+    if (!sol.rotations.empty()) f->root_rotation = sol.rotations[static_cast<std::size_t>(root)];
+    if (colour) {
+      recent.emplace_back(mf.sequence, std::make_pair(sol.positions, f->root_rotation));
+      while (recent.size() > 512) recent.pop_front();
+    }
     if (!options_.realtime || source_done_) {
-      push_waiting(impl_->q_filter, std::move(*f), stopping_);
+      push_waiting(impl_->q_filter, std::move(f), stopping_);
     } else {
-      impl_->q_filter.push(std::move(*f));
+      impl_->q_filter.push(std::move(f));
     }
     time_stage("solve", t0, monotonic_now_ns());
+  };
+
+  while (!stopping_) {
+    auto item = impl_->q_ingest.pop(20ms);
+    const Nanos now = monotonic_now_ns();
+    if (item) {
+      if (item->markers) {
+        ++frames_in;
+        last_marker = now;
+        pose_sync.push_markers(item->markers);
+        if (colour) colour_sync.push_markers(item->markers);
+      } else if (item->camera) {
+        if (colour) colour_sync.push_camera(item->camera);
+      } else if (item->sync) {
+        if (colour) colour_sync.push_sync(*item->sync);
+      }
+    } else if (impl_->q_ingest.closed()) {
+      break;
+    }
+    for (const auto& sf : pose_sync.poll(now)) solve_frame(sf, now);
+    if (colour) {
+      for (auto& sf : colour_sync.poll(now)) {
+        impl_->sync_stage_frames.fetch_add(1, std::memory_order_relaxed);
+        if (std::none_of(sf.cameras.begin(), sf.cameras.end(), [](const auto& c) { return c; }))
+          continue;
+        const std::uint64_t seq = sf.markers->sequence;
+        auto it = std::find_if(recent.begin(), recent.end(),
+                               [&](const auto& r) { return r.first == seq; });
+        if (it == recent.end()) continue;
+        impl_->sync_frames_with_cameras.fetch_add(1, std::memory_order_relaxed);
+        auto job = std::make_shared<ColourJob>();
+        job->positions = it->second.first;
+        job->root_rotation = it->second.second;
+        job->cameras = std::move(sf.cameras);
+        impl_->q_colour.push(std::move(job));
+      }
+      while (!recent.empty() && recent.front().first + 256 < recent.back().first)
+        recent.pop_front();
+    }
+    // End of a bounded run (harness): the source has delivered its frames, or went quiet.
+    if (options_.max_frames >= 0 && (frames_in >= static_cast<std::uint64_t>(options_.max_frames) ||
+                                     (frames_in > 0 && now - last_marker > 2'000'000'000))) {
+      break;
+    }
   }
+  for (const auto& sf : pose_sync.flush(monotonic_now_ns())) solve_frame(sf, monotonic_now_ns());
+  source_done_ = true;
   impl_->q_filter.close();
+  impl_->q_colour.close();
   impl_->finished_threads.fetch_add(1);
 }
 
 void Pipeline::run_filter() {
-  const double rate = config_.markers.rate_hz;
+  const double rate = impl_->rate_hz;
   std::uint64_t version = params_->version();
   LiveParams p = params_->get();
   filter::StreamingMotionFilter filt(skeleton_, rate, filter_params(p));
@@ -422,9 +562,8 @@ void Pipeline::run_stretch() {
   std::uint64_t version = ~0ull;
   LiveParams p;
   Eigen::MatrixX3d targets, filtered_pos;
-  std::vector<Eigen::Affine3d> global;
-  const Nanos render_period = static_cast<Nanos>(
-      1e9 / std::max(1.0, std::min(config_.render.fps, config_.markers.rate_hz)));
+  const Nanos render_period =
+      static_cast<Nanos>(1e9 / std::max(1.0, std::min(config_.render.fps, impl_->rate_hz)));
   Nanos next_render = 0;
   while (true) {
     auto item = impl_->q_stretch.pop(200ms);
@@ -459,12 +598,11 @@ void Pipeline::run_stretch() {
     if (auto s = solver.solve(filtered_pos, targets, f->stretched); !s.ok()) {
       f->stretched = filtered_pos;  // never stop the stream on one bad frame
     }
-    motion::forward_kinematics(skeleton_, f->filtered, global);
-    f->rotations.resize(static_cast<Eigen::Index>(global.size()), 4);
-    for (std::size_t j = 0; j < global.size(); ++j) {
-      const Eigen::Quaterniond q(global[j].linear());
-      f->rotations.row(static_cast<Eigen::Index>(j)) << q.w(), q.x(), q.y(), q.z();
-    }
+    // Orientation is known for the root only (the rigid fit of its markers): the OSC rotation
+    // of the other joints is left out rather than made up.
+    const Eigen::Quaterniond q(f->root_rotation);
+    f->rotations.resize(1, 4);
+    f->rotations.row(0) << q.w(), q.x(), q.y(), q.z();
     f->take_channels.resize(static_cast<std::size_t>(impl_->take_skeleton.channel_count()));
     motion::stretched_frame(skeleton_, f->filtered, impl_->take_skeleton, f->stretched,
                             f->take_channels);
@@ -484,6 +622,7 @@ void Pipeline::run_stretch() {
       job->stamps = f->stamps;
       job->filtered = f->filtered;
       job->stretched = f->stretched;
+      job->root_rotation = f->root_rotation;
       job->lookahead_s = f->lookahead_s;
       impl_->q_surface.push(std::move(job));
     }
@@ -584,9 +723,11 @@ void Pipeline::run_surface() {
                                                 : surface::SkinningMethod::kLinear;
   surface::Skinner skinner(perf.skeleton, perf.mesh.V, perf.weights, so);
   logger->info(
-      "surface: {} skinning; cage filter and projective colour are not wired in this "
-      "build (σ comes from the template's colours)",
-      config_.surface.skinning);
+      "surface: {} skinning of the template from the stretched joints ({} of {} template "
+      "joints solved); cage filter not in the live path",
+      config_.surface.skinning, impl_->retarget->matched_joints(),
+      impl_->retarget->target_joints());
+  Eigen::MatrixX3d mapped;
   while (true) {
     auto item = impl_->q_surface.pop(200ms);
     if (!item) {
@@ -595,14 +736,90 @@ void Pipeline::run_surface() {
     }
     RenderPtr job = std::move(*item);
     const Nanos t0 = monotonic_now_ns();
-    skinner.pose_from_stretched(job->filtered, job->stretched);
+    impl_->retarget->map(job->stretched, job->root_rotation, mapped);
+    skinner.pose_from_positions(job->root_rotation, mapped);
     job->mesh.F = perf.mesh.F;
-    job->mesh.C = perf.mesh.C;
+    {
+      std::lock_guard lock(impl_->rho_mutex);
+      job->mesh.C = impl_->rho ? *impl_->rho : perf.mesh.C;
+    }
     skinner.skin(job->mesh.V);
     impl_->q_render.push(std::move(job));
     time_stage("surface", t0, monotonic_now_ns());
   }
   impl_->q_render.close();
+  impl_->finished_threads.fetch_add(1);
+}
+
+// Video-infused colour (paper §4.2): each synchronised instant's captured surface (the template
+// skinned from the solved, unfiltered joints) is coloured from the calibrated cameras' frames;
+// rho is the running mean, smoothed by diffusion-contraction and handed to the render branch.
+void Pipeline::run_colour() {
+  auto logger = log::get("colour");
+  const auto& perf = impl_->performer;
+  const auto& models = impl_->devices->camera_models();
+  const int nv = perf.mesh.vertex_count();
+  surface::Skinner skinner(perf.skeleton, perf.mesh.V, perf.weights);
+  appearance::ProjectiveColour colour(nv);
+  appearance::DiffusionContraction smooth(perf.mesh.F, nv);
+  Eigen::MatrixXd V, N;
+  Eigen::MatrixX3d mapped;
+  std::vector<appearance::CameraObservation> views;
+  Nanos next_publish = 0;
+  const auto usable = std::count_if(models.begin(), models.end(), [](const auto& m) { return m; });
+  logger->info("projective colour from {} of {} cameras (calibrated), {} vertices", usable,
+               models.size(), nv);
+  while (true) {
+    auto item = impl_->q_colour.pop(200ms);
+    if (!item) {
+      if (impl_->q_colour.closed()) break;
+      continue;
+    }
+    const ColourJob& job = **item;
+    const Nanos t0 = monotonic_now_ns();
+    try {
+      impl_->retarget->map(job.positions, job.root_rotation, mapped);
+      skinner.pose_from_positions(job.root_rotation, mapped);
+      skinner.skin(V);
+      N = surface::vertex_normals(V, perf.mesh.F);
+      views.clear();
+      for (std::size_t c = 0; c < job.cameras.size() && c < models.size(); ++c) {
+        if (!job.cameras[c] || !models[c] || job.cameras[c]->image.empty()) continue;
+        const auto& cam = *models[c];
+        if (job.cameras[c]->image.cols != cam.width || job.cameras[c]->image.rows != cam.height)
+          continue;
+        appearance::CameraObservation o;
+        o.camera = &cam;
+        o.image = job.cameras[c]->image;
+        // Visibility from a CPU z-buffer at half size: on llvmpipe 20x cheaper than GL depth
+        // maps for the same decisions (docs/performance.md, Appearance).
+        o.depth = appearance::rasterise_depth(V, perf.mesh.F, cam, std::max(1, cam.width / 2),
+                                              std::max(1, cam.height / 2));
+        views.push_back(std::move(o));
+      }
+      if (!views.empty()) {
+        colour.add_frame(V, N, views);
+        impl_->colour_frames.fetch_add(1, std::memory_order_relaxed);
+      }
+      const Nanos now = monotonic_now_ns();
+      if (colour.frames_added() > 0 && now >= next_publish) {
+        next_publish = now + 250'000'000;  // rho changes slowly: four updates a second
+        const LiveParams p = params_->get();
+        appearance::DiffusionContractionParams dp;
+        dp.mu = p.mu;
+        dp.iterations = p.diffusion_iterations;
+        const Eigen::VectorXi& seen = colour.frame_counts();
+        auto rho =
+            std::make_shared<const Eigen::MatrixXf>(smooth.apply(colour.colours(), dp, &seen));
+        std::lock_guard lock(impl_->rho_mutex);
+        impl_->rho = std::move(rho);
+      }
+    } catch (const std::exception& e) {
+      impl_->colour_errors.fetch_add(1, std::memory_order_relaxed);
+      logger->error("colour: {}", e.what());
+    }
+    time_stage("colour", t0, monotonic_now_ns());
+  }
   impl_->finished_threads.fetch_add(1);
 }
 
@@ -736,10 +953,15 @@ std::shared_ptr<const std::string> Pipeline::latest_jpeg() const {
 TakeSetup Pipeline::take_setup() const {
   TakeSetup t;
   t.skeleton = impl_->take_skeleton;
-  t.frame_time = 1.0 / config_.markers.rate_hz;
-  t.marker_labels = impl_->names;
-  t.marker_rate_hz = config_.markers.rate_hz;
-  t.video_fps = std::min(config_.render.fps, config_.markers.rate_hz);
+  t.frame_time = 1.0 / impl_->rate_hz;
+  // The raw markers are recorded by set index when the source's ids are set indices, else by
+  // the source's own ids (a file's labels).
+  t.marker_labels = impl_->marker_set.labels();
+  if (impl_->devices) {
+    if (auto labels = impl_->devices->marker_labels(); !labels.empty()) t.marker_labels = labels;
+  }
+  t.marker_rate_hz = impl_->rate_hz;
+  t.video_fps = std::min(config_.render.fps, impl_->rate_hz);
   t.meta = {{"stage", config_.stage_name},
             {"config_file", config_.file.string()},
             {"params", to_json(params_->get())}};
@@ -753,8 +975,8 @@ std::string Pipeline::skeleton_json() const {
 
 std::uint64_t Pipeline::total_drops() const {
   std::uint64_t d = 0;
-  for (auto* q : {&impl_->q_solve, &impl_->q_filter, &impl_->q_stretch, &impl_->q_pose})
-    d += q->counters().dropped;
+  d += impl_->q_ingest.counters().dropped + impl_->q_colour.counters().dropped;
+  for (auto* q : {&impl_->q_filter, &impl_->q_stretch, &impl_->q_pose}) d += q->counters().dropped;
   for (auto* q : {&impl_->q_surface, &impl_->q_render, &impl_->q_toon}) d += q->counters().dropped;
   return d;
 }
@@ -765,28 +987,23 @@ nlohmann::json Pipeline::status() const {
   const bool flowing = last_output_ns_ > 0 && now - last_output_ns_ < 1'000'000'000;
   j["state"] = !running_ ? "stopped" : flowing ? "running" : "starting";
   j["lookahead_ms"] = lookahead_s_.load() * 1e3;
-  j["lookahead_frames"] = static_cast<int>(lookahead_s_.load() * config_.markers.rate_hz + 0.5);
+  j["lookahead_frames"] = static_cast<int>(lookahead_s_.load() * impl_->rate_hz + 0.5);
+  j["marker_rate_hz"] = impl_->rate_hz;
+  j["marker_set"] = impl_->marker_set.name;
+  j["colour"] = {{"frames", impl_->colour_frames.load()},
+                 {"errors", impl_->colour_errors.load()},
+                 {"synchronised_instants", impl_->sync_stage_frames.load()},
+                 {"instants_with_cameras", impl_->sync_frames_with_cameras.load()}};
   j["poses_out"] = poses_out_.load();
   j["toon_frames_out"] = toon_out_.load();
   j["filter_skipped_frames"] = impl_->filter_skipped.load();
   j["render_deferred_frames"] = impl_->render_deferred.load();
   j["renderer"] = impl_->renderer_name;
-  nlohmann::json devices = nlohmann::json::array();
-  devices.push_back({{"name", "sim-performer"},
-                     {"kind", "markers"},
-                     {"backend", config_.markers.backend},
-                     {"state", running_ && !source_done_ ? "streaming" : "closed"},
-                     {"fps", impl_->source_fps.load()},
-                     {"frames", impl_->source_frames.load()},
-                     {"drops", 0},
-                     {"errors", 0}});
+  nlohmann::json devices = impl_->devices ? impl_->devices->status() : nlohmann::json::array();
   j["devices"] = devices;
   nlohmann::json queues = nlohmann::json::array();
   const std::pair<const char*, const BoundedQueue<FramePtr>*> fq[] = {
-      {"solve", &impl_->q_solve},
-      {"filter", &impl_->q_filter},
-      {"stretch", &impl_->q_stretch},
-      {"pose_out", &impl_->q_pose}};
+      {"filter", &impl_->q_filter}, {"stretch", &impl_->q_stretch}, {"pose_out", &impl_->q_pose}};
   const std::pair<const char*, const BoundedQueue<RenderPtr>*> rq[] = {
       {"surface", &impl_->q_surface}, {"render", &impl_->q_render}, {"toon_out", &impl_->q_toon}};
   auto qjson = [](const char* n, const QueueCounters& c) {
@@ -794,7 +1011,9 @@ nlohmann::json Pipeline::status() const {
         {"name", n},          {"depth", c.depth},     {"capacity", c.capacity},
         {"pushed", c.pushed}, {"dropped", c.dropped}, {"high_water", c.high_water}};
   };
+  queues.push_back(qjson("ingest", impl_->q_ingest.counters()));
   for (const auto& [n, q] : fq) queues.push_back(qjson(n, q->counters()));
+  queues.push_back(qjson("colour", impl_->q_colour.counters()));
   for (const auto& [n, q] : rq) queues.push_back(qjson(n, q->counters()));
   j["queues"] = queues;
   j["drops"] = total_drops();
@@ -840,12 +1059,13 @@ std::string Pipeline::metrics() const {
   m << "# HELP toonstage_queue_dropped_total Frames dropped (oldest first) by a full queue.\n"
        "# TYPE toonstage_queue_dropped_total counter\n";
   const std::pair<const char*, const BoundedQueue<FramePtr>*> fq[] = {
-      {"solve", &impl_->q_solve},
-      {"filter", &impl_->q_filter},
-      {"stretch", &impl_->q_stretch},
-      {"pose_out", &impl_->q_pose}};
+      {"filter", &impl_->q_filter}, {"stretch", &impl_->q_stretch}, {"pose_out", &impl_->q_pose}};
   const std::pair<const char*, const BoundedQueue<RenderPtr>*> rq[] = {
       {"surface", &impl_->q_surface}, {"render", &impl_->q_render}, {"toon_out", &impl_->q_toon}};
+  m << "toonstage_queue_dropped_total{queue=\"ingest\"} " << impl_->q_ingest.counters().dropped
+    << "\n";
+  m << "toonstage_queue_dropped_total{queue=\"colour\"} " << impl_->q_colour.counters().dropped
+    << "\n";
   for (const auto& [n, q] : fq)
     m << "toonstage_queue_dropped_total{queue=\"" << n << "\"} " << q->counters().dropped << "\n";
   for (const auto& [n, q] : rq)
@@ -869,13 +1089,23 @@ std::string Pipeline::metrics() const {
   m << "# HELP toonstage_toon_frames_total Toon frames emitted.\n"
        "# TYPE toonstage_toon_frames_total counter\ntoonstage_toon_frames_total "
     << toon_out_.load() << "\n";
+  const auto devs = impl_->devices ? impl_->devices->counts() : std::vector<StageDevices::Counts>{};
   m << "# HELP toonstage_device_fps Measured device frame rate.\n# TYPE toonstage_device_fps "
-       "gauge\n"
-       "toonstage_device_fps{device=\"sim-performer\"} "
-    << impl_->source_fps.load() << "\n";
+       "gauge\n";
+  for (const auto& d : devs)
+    m << "toonstage_device_fps{device=\"" << d.name << "\"} " << d.fps << "\n";
+  m << "# HELP toonstage_device_frames_total Frames a device delivered.\n"
+       "# TYPE toonstage_device_frames_total counter\n";
+  for (const auto& d : devs)
+    m << "toonstage_device_frames_total{device=\"" << d.name << "\"} " << d.frames << "\n";
   m << "# HELP toonstage_device_drops_total Frames a device produced that never arrived.\n"
-       "# TYPE toonstage_device_drops_total counter\n"
-       "toonstage_device_drops_total{device=\"sim-performer\"} 0\n";
+       "# TYPE toonstage_device_drops_total counter\n";
+  for (const auto& d : devs)
+    m << "toonstage_device_drops_total{device=\"" << d.name << "\"} " << d.drops << "\n";
+  m << "# HELP toonstage_device_errors_total Integrity, protocol and I/O errors of a device.\n"
+       "# TYPE toonstage_device_errors_total counter\n";
+  for (const auto& d : devs)
+    m << "toonstage_device_errors_total{device=\"" << d.name << "\"} " << d.errors << "\n";
   return m.str();
 }
 

@@ -2,10 +2,16 @@
 // The live rolling-window pipeline. One thread per stage, bounded drop-oldest queues between
 // them (nothing blocks a driver or an upstream stage):
 //
-//   source ─► solve (synchronise + markers→skeleton) ─► filter (rolling-window LoG, lookahead L)
-//     ─► stretch (skeletal Laplacian) ─┬─► pose output: SSE, OSC, recorder (every frame)
-//                                      └─► surface (skin + cage) ─► render (toon + JPEG)
-//                                             ─► toon output: MJPEG, recorder (render.fps)
+//   devices (StageDevices: marker source, cameras, sync line; the drivers' own threads)
+//     ─► ingest queue ─► solve (synchronise + markers→skeleton) ─► filter (rolling-window LoG,
+//     lookahead L) ─► stretch (skeletal Laplacian) ─┬─► pose output: SSE, OSC, recorder
+//                                                   └─► surface (skin) ─► render (toon + JPEG)
+//                                                          ─► toon output: MJPEG, recorder
+//   solve ─► colour (synchronised camera frames → rho, diffusion–contraction) ─► surface
+//
+// The pose path never waits for a camera: its synchroniser has no cameras and only maps the
+// marker clock; the colour branch has its own synchroniser that holds a marker frame until the
+// camera frames of that instant are in.
 //
 // The render branch takes one frame per 1/render.fps of capture time, so the toon view runs at
 // the monitor rate while poses run at the marker rate. Every frame carries its stage::Stamps
@@ -115,8 +121,8 @@ class Pipeline {
 
  private:
   struct Impl;
-  void run_source();
   void run_solve();
+  void run_colour();
   void run_filter();
   void run_stretch();
   void run_pose_output();

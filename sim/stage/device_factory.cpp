@@ -43,15 +43,23 @@ Status make_marker_source(const MarkerSourceSpec& spec,
   ho.settings = spec.settings;
   if (spec.backend == "hub-emulator") {
     HubEmulatorOptions eo = spec.emulator;
+    eo.realtime = eo.realtime && spec.realtime;
+    if (spec.max_frames > 0) eo.max_frames = spec.max_frames;
     if (!eo.markers) {
       try {
         const motion::MarkerSet set = spec.marker_set.empty()
                                           ? motion::cmu31_marker_set()
                                           : motion::load_marker_set(spec.marker_set);
         eo.markers = virtual_marker_model(*shared_motion(spec.performer_seconds), set);
+        if (spec.stage_clock && eo.realtime) eo.markers = on_stage_clock(std::move(eo.markers));
       } catch (const std::exception& e) {
         return {Status::Code::kInvalidArgument, spec.id + ": marker set: " + e.what()};
       }
+    }
+    if (spec.step_m != 0.0) {
+      eo.markers = with_step(std::move(eo.markers),
+                             spec.settings.rate_hz > 0 ? spec.settings.rate_hz : eo.default_rate_hz,
+                             spec.step_m, spec.step_interval_s);
     }
     auto emulator = std::make_shared<HubEmulator>(std::move(eo));
     *out = std::make_unique<drivers::HubMarkerSource>(make_emulator_transport(emulator), ho);
@@ -88,6 +96,7 @@ Status make_marker_source(const MarkerSourceSpec& spec,
     po.marker_set = spec.marker_set;
     po.loop = spec.loop;
     po.realtime = spec.realtime;
+    po.max_frames = spec.max_frames;
     auto src = std::make_unique<drivers::PlaybackMarkerSource>(po);
     drivers::MarkerSettings st = spec.settings;
     st.trigger = drivers::MarkerTrigger::kFreeRun;
@@ -116,7 +125,8 @@ Status make_camera(const CameraSpec& spec, std::unique_ptr<drivers::CameraDevice
                                        spec.settings.width, spec.settings.height);
         view = ring[static_cast<std::size_t>(std::max(0, spec.ring_index))];
       }
-      o.source = performer_frame_source(view, shared_performer(), shared_motion(30.0));
+      o.source = performer_frame_source(view, shared_performer(),
+                                        shared_motion(spec.performer_seconds), spec.stage_clock);
     }
     *out = std::make_unique<SimCamera>(std::move(o));
     return Status::ok();

@@ -34,10 +34,14 @@ struct MarkerSourceSpec {
   std::filesystem::path marker_set;  // bvh-playback and the emulator ("" = CMU-31)
   bool loop = true;
   bool realtime = true;
+  std::uint64_t max_frames = 0;  // stop after this many frames (0: endless / the file)
   // hub-emulator: noise, occlusion and faults; its marker model defaults to the performer's
   // virtual markers (`performer_seconds` of procedural motion).
   HubEmulatorOptions emulator;
   double performer_seconds = 30.0;
+  bool stage_clock = true;  // pose the performer at stage_time_s() (real-time emulator only)
+  double step_m = 0.0;      // latency test event (with_step); 0 = off
+  double step_interval_s = 0.5;
 };
 
 struct CameraSpec {
@@ -50,7 +54,9 @@ struct CameraSpec {
   SimCameraOptions sim;
   int ring_index = 0, ring_count = 4;
   std::optional<appearance::Camera> calibration;  // sim: render from here instead of the ring
-  bool test_pattern = false;  // sim: GL-free pattern instead of the performer render
+  bool test_pattern = false;        // sim: GL-free pattern instead of the performer render
+  double performer_seconds = 30.0;  // sim: the performer's clip (as the hub emulator's)
+  bool stage_clock = true;          // sim: pose the performer at stage_time_s()
 };
 
 struct SyncSpec {

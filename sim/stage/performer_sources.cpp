@@ -10,6 +10,29 @@
 
 namespace toonstage::sim {
 
+double stage_time_s() {
+  static const stage::Nanos epoch = stage::monotonic_now_ns();
+  return static_cast<double>(stage::monotonic_now_ns() - epoch) * 1e-9;
+}
+
+MarkerModel on_stage_clock(MarkerModel model) {
+  (void)stage_time_s();  // the epoch is when the first device is made, not its first frame
+  return [model = std::move(model)](double, std::vector<stage::Marker>& out) {
+    model(stage_time_s(), out);
+  };
+}
+
+MarkerModel with_step(MarkerModel model, double rate_hz, double step_m, double interval_s) {
+  const auto frames = static_cast<long long>(std::max(1.0, std::round(interval_s * rate_hz)));
+  return [model = std::move(model), rate_hz, step_m, frames](double t,
+                                                             std::vector<stage::Marker>& out) {
+    model(t, out);
+    const auto i = static_cast<long long>(std::llround(t * rate_hz));
+    if ((i / frames) % 2 == 1)
+      for (auto& m : out) m.position.x() += static_cast<float>(step_m);
+  };
+}
+
 MarkerModel virtual_marker_model(motion::MotionClip clip, const motion::MarkerSet& set,
                                  double metres_per_unit) {
   auto shared = std::make_shared<const motion::MotionClip>(std::move(clip));
@@ -48,8 +71,9 @@ namespace {
 class PerformerSource final : public FrameSource {
  public:
   PerformerSource(appearance::Camera camera, std::shared_ptr<const Performer> p,
-                  std::shared_ptr<const motion::MotionClip> clip)
-      : camera_(std::move(camera)),
+                  std::shared_ptr<const motion::MotionClip> clip, bool stage_clock)
+      : stage_clock_(stage_clock),
+        camera_(std::move(camera)),
         performer_(std::move(p)),
         clip_(std::move(clip)),
         renderer_(camera_.width, camera_.height),
@@ -57,6 +81,7 @@ class PerformerSource final : public FrameSource {
         mesh_(performer_->mesh) {}
 
   Status render(double t, std::uint64_t, cv::Mat& bgr) override {
+    if (stage_clock_) t = stage_time_s();
     if (clip_->frame_count() == 0) return {Status::Code::kInvalidArgument, "empty performer clip"};
     const auto f = static_cast<int>(static_cast<long long>(std::floor(t * clip_->rate())) %
                                     clip_->frame_count());
@@ -71,6 +96,7 @@ class PerformerSource final : public FrameSource {
   }
 
  private:
+  bool stage_clock_;
   appearance::Camera camera_;
   std::shared_ptr<const Performer> performer_;
   std::shared_ptr<const motion::MotionClip> clip_;
@@ -83,9 +109,11 @@ class PerformerSource final : public FrameSource {
 
 FrameSourceFactory performer_frame_source(appearance::Camera camera,
                                           std::shared_ptr<const Performer> performer,
-                                          std::shared_ptr<const motion::MotionClip> clip) {
-  return [camera, performer,
-          clip](const drivers::CameraSettings& s) -> std::unique_ptr<FrameSource> {
+                                          std::shared_ptr<const motion::MotionClip> clip,
+                                          bool stage_clock) {
+  if (stage_clock) (void)stage_time_s();
+  return [camera, performer, clip,
+          stage_clock](const drivers::CameraSettings& s) -> std::unique_ptr<FrameSource> {
     appearance::Camera c = camera;
     if (c.width != s.width || c.height != s.height) {  // keep the field of view, scale intrinsics
       const double sx = static_cast<double>(s.width) / c.width,
@@ -98,7 +126,7 @@ FrameSourceFactory performer_frame_source(appearance::Camera camera,
       c.height = s.height;
     }
     try {
-      return std::make_unique<PerformerSource>(c, performer, clip);
+      return std::make_unique<PerformerSource>(c, performer, clip, stage_clock);
     } catch (const std::exception&) {
       return nullptr;  // no EGL here: the sim camera reports the failure
     }

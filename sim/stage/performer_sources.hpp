@@ -12,6 +12,18 @@
 
 namespace toonstage::sim {
 
+// Seconds on the simulated stage's clock: CLOCK_MONOTONIC since the first call in the process.
+// Sim devices that pose the performer on it (the hub emulator's marker model, the sim cameras)
+// show the same instant however far apart they were started, as real devices film one actor.
+double stage_time_s();
+
+// `model` posed at stage_time_s() instead of the emulator's own stream time (real-time only).
+MarkerModel on_stage_clock(MarkerModel model);
+
+// The latency test event: every `interval_s` of stream time (edges at frames k*round(interval_s
+// * rate_hz)) the markers toggle between `model` and `model` shifted by `step_m` along x.
+MarkerModel with_step(MarkerModel model, double rate_hz, double step_m, double interval_s);
+
 // Virtual markers of `set` (default: the CMU-31 set) on `clip` (metres, looped): the hub
 // emulator's marker model. Throws toonstage::Error when the set does not fit the skeleton.
 MarkerModel virtual_marker_model(motion::MotionClip clip,
@@ -25,8 +37,11 @@ std::vector<appearance::Camera> ring_cameras(int count, int width, int height, d
 // Photo-real frames of the performer posed by `clip` at time t, seen by `camera`. The renderer
 // (headless EGL) is created on the sim camera's thread. The camera's size must match the
 // camera settings.
+// With `stage_clock`, the pose is the one at stage_time_s() when the frame is rendered (the
+// instant of exposure) instead of the camera's own time since start.
 FrameSourceFactory performer_frame_source(appearance::Camera camera,
                                           std::shared_ptr<const Performer> performer,
-                                          std::shared_ptr<const motion::MotionClip> clip);
+                                          std::shared_ptr<const motion::MotionClip> clip,
+                                          bool stage_clock = false);
 
 }  // namespace toonstage::sim

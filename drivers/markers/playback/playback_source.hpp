@@ -41,6 +41,7 @@ class PlaybackMarkerSource final : public MarkerSource {
   void close() override;
   Health health() const override;
   DeviceInfo info() const override;
+  std::vector<std::string> labels() const override { return labels_; }
   std::size_t frame_count() const { return frames_.size(); }
   bool finished() const { return finished_.load(); }
 
