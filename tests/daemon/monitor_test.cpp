@@ -4,7 +4,17 @@
 
 #include <lo/lo.h>
 
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
 #include <atomic>
+#include <cstdlib>
+#include <filesystem>
+#include <functional>
+#include <mutex>
 #include <thread>
 
 #include "firmware-host/daemon/config.hpp"
@@ -20,6 +30,88 @@ using namespace std::chrono_literals;
 namespace {
 
 const std::string kToken = "test-token-0123456789abcdef";
+
+// A loopback TCP connection to `port`; with `tiny_receive_buffer`, a reader that stalls at once.
+int connect_loopback(int port, bool tiny_receive_buffer) {
+  const int fd = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+  if (fd < 0) return -1;
+  if (tiny_receive_buffer) {
+    const int tiny = 1;  // the kernel rounds it up to its minimum (a few KB)
+    ::setsockopt(fd, SOL_SOCKET, SO_RCVBUF, &tiny, sizeof tiny);
+  }
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_port = htons(static_cast<std::uint16_t>(port));
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  if (::connect(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof addr) != 0) {
+    ::close(fd);
+    return -1;
+  }
+  return fd;
+}
+
+bool send_all(int fd, const std::string& data) {
+  return ::send(fd, data.data(), data.size(), MSG_NOSIGNAL) == static_cast<ssize_t>(data.size());
+}
+
+// Sends `request` verbatim (as curl or a browser would, not as httplib::Client would) and reads
+// one response: its status code, or 0 when none came within `timeout`.
+int raw_http_status(int port, const std::string& request, std::chrono::milliseconds timeout) {
+  const int fd = connect_loopback(port, false);
+  if (fd < 0 || !send_all(fd, request)) {
+    if (fd >= 0) ::close(fd);
+    return 0;
+  }
+  timeval tv{};
+  tv.tv_sec = static_cast<time_t>(timeout.count() / 1000);
+  tv.tv_usec = static_cast<suseconds_t>((timeout.count() % 1000) * 1000);
+  ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  std::string got;
+  char buf[4096];
+  while (got.find("\r\n") == std::string::npos) {
+    const ssize_t n = ::recv(fd, buf, sizeof buf, 0);
+    if (n <= 0) break;
+    got.append(buf, static_cast<std::size_t>(n));
+  }
+  ::close(fd);
+  int status = 0;
+  if (got.rfind("HTTP/1.1 ", 0) == 0) status = std::atoi(got.c_str() + 9);
+  return status;
+}
+
+std::size_t entries(const char* dir) {
+  std::size_t n = 0;
+  for ([[maybe_unused]] const auto& e : std::filesystem::directory_iterator(dir)) ++n;
+  return n;
+}
+
+// Polls until the process has no more threads and fds than given (and `also` holds), or the
+// deadline passes; returns the last sample.
+struct Resources {
+  std::size_t threads = 0, fds = 0;
+};
+Resources settle(
+    const Resources& before, std::chrono::milliseconds within,
+    const std::function<bool()>& also = [] { return true; }) {
+  const auto deadline = std::chrono::steady_clock::now() + within;
+  Resources now;
+  do {
+    std::this_thread::sleep_for(50ms);
+    now = {entries("/proc/self/task"), entries("/proc/self/fd")};
+  } while ((now.threads > before.threads || now.fds > before.fds || !also()) &&
+           std::chrono::steady_clock::now() < deadline);
+  return now;
+}
+// The baseline, once the server's worker pool is up: httplib starts its workers after
+// is_running() turns true, and serves a first request only when all of them exist.
+Resources resources_now() {
+  return {entries("/proc/self/task"), entries("/proc/self/fd")};
+}
+Resources baseline(int port) {
+  EXPECT_EQ(raw_http_status(port, "GET /api/clock HTTP/1.1\r\nHost: x\r\n\r\n", 2s), 200);
+  std::this_thread::sleep_for(100ms);  // that connection's worker has closed its socket
+  return resources_now();
+}
 
 class MonitorTest : public ::testing::Test {
  protected:
@@ -209,6 +301,125 @@ TEST_F(MonitorTest, StreamingClientsAreBoundedAndSlowOnesNeverBlockPublish) {
   EXPECT_GT(server_->counters().client_drops, 0u);
   release = true;
   for (auto& t : idle) t.join();
+}
+
+TEST_F(MonitorTest, StalledMjpegClientThatLeavesReleasesItsThreadAndFd) {
+  // The soak's stalled viewer: it asks for the MJPEG stream, never reads (a tiny receive buffer
+  // fills at once, the server blocks in a write), then goes away.
+  std::atomic<bool> stop{false};
+  std::thread pub([&] {
+    const std::string frame(64 * 1024, 'J');
+    while (!stop) {
+      server_->publish_jpeg(frame);
+      std::this_thread::sleep_for(20ms);
+    }
+  });
+  const Resources before = baseline(server_->port());
+  const int fd = connect_loopback(server_->port(), true);
+  ASSERT_GE(fd, 0);
+  ASSERT_TRUE(send_all(fd, "GET /stream.mjpeg HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n"));
+  for (int i = 0; i < 200 && server_->counters().mjpeg_clients < 1; ++i)
+    std::this_thread::sleep_for(10ms);
+  ASSERT_EQ(server_->counters().mjpeg_clients, 1u);
+  std::this_thread::sleep_for(1500ms);  // both socket buffers full: the server blocks on it
+  ::close(fd);
+  // Well inside the 5 s write timeout: the reset peer fails the blocked write at once.
+  const Resources after =
+      settle(before, 3s, [&] { return server_->counters().mjpeg_clients == 0; });
+  stop = true;
+  pub.join();
+  EXPECT_EQ(server_->counters().mjpeg_clients, 0u);
+  EXPECT_LE(after.threads, before.threads);
+  EXPECT_LE(after.fds, before.fds);
+}
+
+TEST_F(MonitorTest, MjpegViewerThatLeavesWhileNoFrameComesIsReleased) {
+  // A viewer that stalls and leaves while the stage publishes nothing (a stalled camera or
+  // renderer): no write ever fails, so only an idle repeat of the last part finds it gone.
+  // Before that, its worker waited on its queue with the socket open until the next frame.
+  server_->publish_jpeg(std::string(1000, 'J'));
+  const Resources before = baseline(server_->port());
+  const int fd = connect_loopback(server_->port(), true);
+  ASSERT_GE(fd, 0);
+  ASSERT_TRUE(send_all(fd, "GET /stream.mjpeg HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n"));
+  for (int i = 0; i < 200 && server_->counters().mjpeg_clients < 1; ++i)
+    std::this_thread::sleep_for(10ms);
+  ASSERT_EQ(server_->counters().mjpeg_clients, 1u);
+  std::this_thread::sleep_for(300ms);  // the latest frame went out; the worker waits for more
+  ::close(fd);
+  const Resources after =
+      settle(before, 5s, [&] { return server_->counters().mjpeg_clients == 0; });
+  EXPECT_EQ(server_->counters().mjpeg_clients, 0u);
+  EXPECT_LE(after.threads, before.threads);
+  EXPECT_LE(after.fds, before.fds);
+}
+
+TEST(MonitorBodylessRequests, TakeStopWithoutContentLengthStopsTheTake) {
+  // `curl -X POST URL/api/takes/stop` (the soak, an operator) sends neither Content-Length nor
+  // a body. cpp-httplib 0.11 then read "until close", answered 400 after its 5 s read timeout,
+  // and the take (here: a recorder thread holding a file, like the daemon's) never stopped:
+  // the soak's "one thread and one fd stay".
+  std::mutex m;
+  std::thread recorder;
+  std::atomic<bool> recording{false};
+  int file = -1;
+  MonitorHandlers h;
+  h.start_take = [&](const std::string&, nlohmann::json* out) {
+    std::lock_guard lock(m);
+    if (recording) return Status(Status::Code::kBusy, "a take is running");
+    file = ::open("/dev/null", O_WRONLY | O_CLOEXEC);
+    recording = true;
+    recorder = std::thread([&] {
+      while (recording) std::this_thread::sleep_for(5ms);
+    });
+    *out = {{"take", "t"}};
+    return Status::ok();
+  };
+  h.stop_take = [&](nlohmann::json* out) {
+    std::lock_guard lock(m);
+    if (!recording) return Status(Status::Code::kNotFound, "no take");
+    recording = false;
+    recorder.join();
+    ::close(file);
+    *out = {{"take", "t"}};
+    return Status::ok();
+  };
+  MonitorOptions o;
+  o.port = 0;
+  o.token = kToken;
+  MonitorServer server(o, h);
+  ASSERT_TRUE(server.start());
+  const std::string auth = "Authorization: Bearer " + kToken + "\r\n";
+  const Resources before = baseline(server.port());
+  EXPECT_EQ(raw_http_status(server.port(),
+                            "POST /api/takes HTTP/1.1\r\nHost: x\r\n" + auth +
+                                "Content-Type: application/json\r\nContent-Length: 2\r\n\r\n{}",
+                            2s),
+            201);
+  EXPECT_TRUE(recording);
+  const auto t0 = std::chrono::steady_clock::now();
+  EXPECT_EQ(raw_http_status(server.port(),
+                            "POST /api/takes/stop HTTP/1.1\r\nHost: x\r\n" + auth + "\r\n", 3s),
+            200);
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, 2s);
+  EXPECT_FALSE(recording);
+  const Resources after = settle(before, 2s);
+  EXPECT_LE(after.threads, before.threads);
+  EXPECT_LE(after.fds, before.fds);
+  // Without a body and a token, or on a path that does not exist: a prompt 4xx, not a wait.
+  EXPECT_EQ(raw_http_status(server.port(), "POST /api/takes/stop HTTP/1.1\r\nHost: x\r\n\r\n", 2s),
+            401);
+  EXPECT_EQ(raw_http_status(server.port(), "POST /nope HTTP/1.1\r\nHost: x\r\n\r\n", 2s), 404);
+  EXPECT_EQ(
+      raw_http_status(server.port(), "PUT /api/params HTTP/1.1\r\nHost: x\r\n" + auth + "\r\n", 2s),
+      415);
+  // An empty POST /api/takes starts a take with a generated name.
+  EXPECT_EQ(
+      raw_http_status(server.port(), "POST /api/takes HTTP/1.1\r\nHost: x\r\n" + auth + "\r\n", 2s),
+      201);
+  nlohmann::json out;
+  EXPECT_TRUE(h.stop_take(&out));
+  server.stop();
 }
 
 TEST(OscSender, BundleArrivesAtALibloServer) {
