@@ -35,8 +35,10 @@ Eigen::MatrixXf DiffusionContraction::apply(const Eigen::MatrixXf& rho,
 
   Eigen::MatrixXf x = rho;
   if (seen) {
-    // Breadth-first fill of unseen vertices from already-known neighbours.
-    std::vector<char> known(static_cast<std::size_t>(n));
+    // Breadth-first fill of unseen vertices from already-known neighbours, one ring at a time.
+    // `queued` keeps each vertex in a frontier once: without it a vertex is pushed by every
+    // filled neighbour and the frontier grows geometrically over a large unseen region.
+    std::vector<char> known(static_cast<std::size_t>(n)), queued(static_cast<std::size_t>(n));
     std::vector<int> frontier, next;
     for (int i = 0; i < n; ++i) known[i] = (*seen)(i) > 0;
     for (int i = 0; i < n; ++i)
@@ -44,13 +46,14 @@ Eigen::MatrixXf DiffusionContraction::apply(const Eigen::MatrixXf& rho,
         for (int k = offsets_[i]; k < offsets_[i + 1]; ++k)
           if (known[neighbours_[k]]) {
             frontier.push_back(i);
+            queued[i] = 1;
             break;
           }
+    std::vector<std::pair<int, Eigen::RowVector3f>> fills;
     while (!frontier.empty()) {
       next.clear();
-      std::vector<std::pair<int, Eigen::RowVector3f>> fills;
+      fills.clear();
       for (int i : frontier) {
-        if (known[i]) continue;
         Eigen::RowVector3f s = Eigen::RowVector3f::Zero();
         int m = 0;
         for (int k = offsets_[i]; k < offsets_[i + 1]; ++k)
@@ -62,8 +65,13 @@ Eigen::MatrixXf DiffusionContraction::apply(const Eigen::MatrixXf& rho,
         known[i] = 1;
       }
       for (const auto& [i, c] : fills)
-        for (int k = offsets_[i]; k < offsets_[i + 1]; ++k)
-          if (!known[neighbours_[k]]) next.push_back(neighbours_[k]);
+        for (int k = offsets_[i]; k < offsets_[i + 1]; ++k) {
+          const int j = neighbours_[k];
+          if (!known[j] && !queued[j]) {
+            queued[j] = 1;
+            next.push_back(j);
+          }
+        }
       frontier.swap(next);
     }
   }

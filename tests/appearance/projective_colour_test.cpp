@@ -266,6 +266,24 @@ TEST(DiffusionContraction, FillsUnseenVerticesFromNeighbours) {
   EXPECT_THROW(ta::DiffusionContraction(mesh.F, 3), toonstage::Error);
 }
 
+// The live path's first frames: one camera has seen a small patch, the rest of a dense mesh is
+// unknown. The fill visits every vertex once per ring (it once re-queued a vertex from every
+// filled neighbour, and the frontier grew geometrically: minutes for this mesh).
+TEST(DiffusionContraction, FillsALargeUnseenRegionFromOneVertex) {
+  const auto mesh = toonstage::test::uv_sphere(1.0, {0, 0, 0}, 120, 240);
+  const int n = mesh.vertex_count();
+  const ta::DiffusionContraction dc(mesh.F, n);
+  Eigen::MatrixXf rho = Eigen::MatrixXf::Zero(n, 3);
+  Eigen::VectorXi seen = Eigen::VectorXi::Zero(n);
+  rho.row(n / 2) << 0.2f, 0.4f, 0.6f;
+  seen(n / 2) = 1;
+  ta::DiffusionContractionParams p;
+  p.iterations = 2;
+  const Eigen::MatrixXf out = dc.apply(rho, p, &seen);
+  const Eigen::RowVector3f want(0.2f, 0.4f, 0.6f);
+  EXPECT_LT((out.rowwise() - want).cwiseAbs().maxCoeff(), 1e-5f);
+}
+
 TEST(DepthRaster, AgreesWithTheGlDepthMap) {
   const auto& perf = performer();
   const auto cams = ring_cameras(2);
