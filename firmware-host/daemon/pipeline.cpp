@@ -177,7 +177,8 @@ struct Pipeline::Impl {
   std::vector<int> parents;
   // Ingest health.
   std::atomic<std::uint64_t> marker_frames{0}, camera_frames{0}, sync_pulses{0};
-  std::atomic<std::uint64_t> filter_skipped{0}, colour_frames{0}, colour_errors{0};
+  std::atomic<std::uint64_t> filter_skipped{0}, colour_frames{0}, colour_errors{0},
+      colour_deferred{0};
   std::atomic<std::uint64_t> render_errors{0}, osc_errors{0}, render_deferred{0};
   std::atomic<std::uint64_t> sync_stage_frames{0}, sync_frames_with_cameras{0};
   mutable std::mutex jpeg_mutex;
@@ -478,6 +479,12 @@ void Pipeline::run_solve() {
                                [&](const auto& r) { return r.first == seq; });
         if (it == recent.end()) continue;
         impl_->sync_frames_with_cameras.fetch_add(1, std::memory_order_relaxed);
+        // rho is a running mean: an instant that comes while the colour thread is busy is
+        // passed over (counted), never queued to be dropped later.
+        if (impl_->q_colour.counters().depth > 0) {
+          impl_->colour_deferred.fetch_add(1, std::memory_order_relaxed);
+          continue;
+        }
         auto job = std::make_shared<ColourJob>();
         job->positions = it->second.first;
         job->root_rotation = it->second.second;
@@ -991,6 +998,7 @@ nlohmann::json Pipeline::status() const {
   j["marker_rate_hz"] = impl_->rate_hz;
   j["marker_set"] = impl_->marker_set.name;
   j["colour"] = {{"frames", impl_->colour_frames.load()},
+                 {"deferred", impl_->colour_deferred.load()},
                  {"errors", impl_->colour_errors.load()},
                  {"synchronised_instants", impl_->sync_stage_frames.load()},
                  {"instants_with_cameras", impl_->sync_frames_with_cameras.load()}};
