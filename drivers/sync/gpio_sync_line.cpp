@@ -189,7 +189,8 @@ void GpioSyncLine::run_input() {
     if (!e.rising && !st.both_edges) continue;
     stage::SyncPulse p;
     p.line = options_.chip + ":" + std::to_string(options_.line);
-    p.count = e.rising ? count_++ : (count_ ? count_ - 1 : 0);
+    const std::uint64_t n = e.rising ? count_++ : count_.load();
+    p.count = e.rising || n == 0 ? n : n - 1;
     p.edge_time_ns = e.timestamp_ns;
     p.host_receipt_ns = receipt;
     p.rising = e.rising;
@@ -214,7 +215,7 @@ void GpioSyncLine::close() {
 
 Health GpioSyncLine::health() const {
   Health h = health_.snapshot();
-  h.counters["pulses"] = count_;
+  h.counters["pulses"] = count_.load();
   return h;
 }
 

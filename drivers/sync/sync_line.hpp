@@ -105,7 +105,8 @@ class GpioSyncLine final : public SyncLine {
   std::atomic<bool> stop_{false};
   std::thread thread_;
   bool requested_ = false;
-  std::uint64_t count_ = 0;
+  // Written by the line's thread, read by health() from any thread.
+  std::atomic<std::uint64_t> count_{0};
   std::uint64_t missed_ = 0;
 };
 
