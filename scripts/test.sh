@@ -52,15 +52,17 @@ if [ "${TOONSTAGE_TSAN:-0}" = 1 ]; then
   have=$(cmake --build build/tsan --target help | sed -n 's/^\([A-Za-z0-9_]*\): .*/\1/p')
   tsan_targets=()
   for t in toonstage_sim_tests toonstage_drivers_tests toonstage_daemon_tests \
-           toonstage_stage_tests toonstage_e2e_tests; do
+           toonstage_monitor_tests toonstage_stage_tests toonstage_e2e_tests; do
     if grep -qx "$t" <<<"$have"; then tsan_targets+=("$t"); fi
   done
   cmake --build build/tsan -j "$jobs" --target "${tsan_targets[@]}"
   echo "== tests (TSan: ${tsan_targets[*]})"
-  # No suppressions file: a report is a bug until a comment in one says why it is not.
-  TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 \
-    ctest --test-dir build/tsan -L 'unit|sim|network' -E '_NOT_BUILT' --output-on-failure \
-          -j "$jobs" --timeout 900
+  # A report is a bug until a comment in tests/tsan.supp says why it is not (only uninstrumented
+  # libraries are listed there). latency.smoke is a timing benchmark whose tools are not built
+  # here. TSAN_OPTIONS reaches the toonstaged the e2e tests start.
+  TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$PWD/tests/tsan.supp" \
+    ctest --test-dir build/tsan -L 'unit|sim|network' -E '_NOT_BUILT|^latency[.]smoke$' \
+          --output-on-failure -j "$jobs" --timeout 900
 fi
 if [ "${TOONSTAGE_SOAK:-0}" = 1 ]; then
   # 60 s soak of the release daemon on the simulated stage with faults (scripts/soak.sh).
