@@ -45,15 +45,21 @@ endfunction()
 # toonstage_test(NAME SOURCES ... DEPS ... LABELS ...): one GoogleTest binary, its cases
 # discovered into CTest with the given labels (unit, sim, network, browser, slow, data).
 function(toonstage_test name)
-  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;DEPS;LABELS" ${ARGN})
+  # RUN_SERIAL: tests that run a whole stage and check its real-time behaviour (zero drops,
+  # latency) must not share the 2 cores with other tests.
+  cmake_parse_arguments(ARG "RUN_SERIAL" "TIMEOUT" "SOURCES;DEPS;LABELS" ${ARGN})
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 120)
   endif()
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE toonstage_warnings toonstage_testsupport ${ARG_DEPS}
                                         GTest::gtest GTest::gmock GTest::gtest_main)
+  set(_serial "")
+  if(ARG_RUN_SERIAL)
+    set(_serial RUN_SERIAL TRUE)
+  endif()
   gtest_discover_tests(${name} PROPERTIES LABELS "${ARG_LABELS}" TIMEOUT ${ARG_TIMEOUT}
-                       DISCOVERY_TIMEOUT 60)
+                       ${_serial} DISCOVERY_TIMEOUT 60)
 endfunction()
 
 function(toonstage_benchmark name)

@@ -166,7 +166,7 @@ int run_daemon(const DaemonOptions& options) {
       if (monitor) {
         const auto c = monitor->counters();
         j["monitor"] = {
-            {"bind", monitor->bind_address()},     {"port", monitor->port()},
+            {"bind", monitor->bind_address()},  {"port", monitor->port()},
             {"mjpeg_clients", c.mjpeg_clients}, {"sse_clients", c.sse_clients},
             {"client_drops", c.client_drops},   {"rejected_clients", c.rejected_clients},
             {"requests", c.requests},           {"unauthorized", c.unauthorized}};

@@ -21,6 +21,10 @@
 #include "core/render/toon_renderer.hpp"
 #include "core/stage/synchroniser.hpp"
 #include "core/stretch/stretch_solver.hpp"
+#include "core/surface/cage.hpp"
+#include "core/surface/cage_filter.hpp"
+#include "core/surface/cage_weights.hpp"
+#include "core/surface/harmonic_coordinates.hpp"
 #include "core/surface/mesh.hpp"
 #include "core/surface/position_retarget.hpp"
 #include "core/surface/skinning.hpp"
@@ -68,9 +72,8 @@ struct PipelineFrame {
 struct RenderJob {
   std::uint64_t index = 0;
   stage::Stamps stamps;
-  std::vector<double> filtered;
   Eigen::MatrixX3d stretched;
-  surface::TriMesh mesh;  // skinned
+  surface::TriMesh mesh;  // skinned (and cage-filtered)
   Eigen::Matrix3d root_rotation = Eigen::Matrix3d::Identity();
   std::shared_ptr<const std::string> jpeg;
   double lookahead_s = 0;
@@ -151,7 +154,7 @@ struct Pipeline::Impl {
         q_filter(depth),
         q_stretch(depth),
         q_pose(depth),
-        q_surface(2),
+        q_surface(depth),
         q_render(2),
         q_toon(depth),
         q_colour(2) {}
@@ -569,9 +572,6 @@ void Pipeline::run_stretch() {
   std::uint64_t version = ~0ull;
   LiveParams p;
   Eigen::MatrixX3d targets, filtered_pos;
-  const Nanos render_period =
-      static_cast<Nanos>(1e9 / std::max(1.0, std::min(config_.render.fps, impl_->rate_hz)));
-  Nanos next_render = 0;
   while (true) {
     auto item = impl_->q_stretch.pop(200ms);
     if (!item) {
@@ -615,19 +615,12 @@ void Pipeline::run_stretch() {
                             f->take_channels);
     const Nanos t1 = monotonic_now_ns();
     f->stamps.solved = t1;
-    // The render branch takes a frame per monitor period, and only when it is idle: a slow
-    // render lowers the toon frame rate (reported) instead of queueing frames to drop later.
-    const bool render_idle =
-        impl_->q_surface.counters().depth == 0 && impl_->q_render.counters().depth == 0;
-    if (options_.render && f->stamps.capture >= next_render && !render_idle) {
-      impl_->render_deferred.fetch_add(1, std::memory_order_relaxed);
-    }
-    if (options_.render && f->stamps.capture >= next_render && render_idle) {
-      next_render = std::max(next_render + render_period, f->stamps.capture - render_period);
+    // The surface branch skins every frame (the cage filter needs the whole trajectory); it
+    // hands the renderer one per monitor period.
+    if (options_.render) {
       auto job = std::make_shared<RenderJob>();
       job->index = f->index;
       job->stamps = f->stamps;
-      job->filtered = f->filtered;
       job->stretched = f->stretched;
       job->root_rotation = f->root_rotation;
       job->lookahead_s = f->lookahead_s;
@@ -729,12 +722,59 @@ void Pipeline::run_surface() {
   so.method = config_.surface.skinning == "dqs" ? surface::SkinningMethod::kDualQuaternion
                                                 : surface::SkinningMethod::kLinear;
   surface::Skinner skinner(perf.skeleton, perf.mesh.V, perf.weights, so);
+  // The cage filter (paper §4.1): the template is bound to a humanoid cage with harmonic
+  // coordinates once, and the LoG filter runs on the cage handles' trajectories at the marker
+  // rate, adding its own lookahead to the toon path.
+  std::unique_ptr<surface::CageFilter> cage_filter;
+  std::uint64_t version = ~0ull;
+  if (config_.surface.cage_filter) {
+    try {
+      const auto b = surface::bounds(perf.mesh.V);
+      surface::HumanoidCageOptions co;
+      co.margin = 0.02 * (b.row(1) - b.row(0)).maxCoeff();
+      const surface::TriMesh cage = surface::make_humanoid_cage(perf.mesh, perf.skeleton, co);
+      surface::HarmonicOptions ho;
+      ho.resolution = config_.surface.cage_resolution;
+      surface::HarmonicReport hr;
+      const Eigen::MatrixXd W = surface::harmonic_coordinates(cage, perf.mesh.V, ho, &hr);
+      surface::CageFilterParams cp;
+      cp.filter = filter_params(params_->get());
+      cage_filter = std::make_unique<surface::CageFilter>(surface::reduce_weights(W, 16), cage.V,
+                                                          impl_->rate_hz, cp);
+      logger->info("cage filter: {} handles, harmonic coordinates on a {}x{}x{} grid in {:.2f} s",
+                   cage.vertex_count(), hr.grid.x(), hr.grid.y(), hr.grid.z(), hr.total_seconds);
+    } catch (const std::exception& e) {
+      logger->error("cage filter off: {}", e.what());
+    }
+  }
   logger->info(
       "surface: {} skinning of the template from the stretched joints ({} of {} template "
-      "joints solved); cage filter not in the live path",
-      config_.surface.skinning, impl_->retarget->matched_joints(),
-      impl_->retarget->target_joints());
+      "joints solved){}",
+      config_.surface.skinning, impl_->retarget->matched_joints(), impl_->retarget->target_joints(),
+      cage_filter ? ", cage filter" : "");
+  const Nanos render_period =
+      static_cast<Nanos>(1e9 / std::max(1.0, std::min(config_.render.fps, impl_->rate_hz)));
+  Nanos next_render = 0;
   Eigen::MatrixX3d mapped;
+  Eigen::MatrixXd V, V_out;
+  std::deque<RenderPtr> pending;  // frames inside the cage filter's window
+  std::int64_t pushed = 0;
+  auto hand_on = [&](RenderPtr job) {
+    // One frame per monitor period, and only when the renderer is idle: a slow render lowers the
+    // toon frame rate (reported) instead of queueing frames to drop later.
+    if (job->stamps.capture < next_render) return;
+    if (impl_->q_render.counters().depth > 0) {
+      impl_->render_deferred.fetch_add(1, std::memory_order_relaxed);
+      return;
+    }
+    next_render = std::max(next_render + render_period, job->stamps.capture - render_period);
+    job->mesh.F = perf.mesh.F;
+    {
+      std::lock_guard lock(impl_->rho_mutex);
+      job->mesh.C = impl_->rho ? *impl_->rho : perf.mesh.C;
+    }
+    impl_->q_render.push(std::move(job));
+  };
   while (true) {
     auto item = impl_->q_surface.pop(200ms);
     if (!item) {
@@ -745,13 +785,34 @@ void Pipeline::run_surface() {
     const Nanos t0 = monotonic_now_ns();
     impl_->retarget->map(job->stretched, job->root_rotation, mapped);
     skinner.pose_from_positions(job->root_rotation, mapped);
-    job->mesh.F = perf.mesh.F;
-    {
-      std::lock_guard lock(impl_->rho_mutex);
-      job->mesh.C = impl_->rho ? *impl_->rho : perf.mesh.C;
+    if (!cage_filter) {
+      skinner.skin(job->mesh.V);
+      hand_on(std::move(job));
+      time_stage("surface", t0, monotonic_now_ns());
+      continue;
     }
-    skinner.skin(job->mesh.V);
-    impl_->q_render.push(std::move(job));
+    if (params_->version() != version) {  // a frame boundary
+      version = params_->version();
+      surface::CageFilterParams cp = cage_filter->params();
+      cp.filter = filter_params(params_->get());
+      cage_filter->set_params(cp);
+    }
+    skinner.skin(V);
+    pending.push_back(std::move(job));
+    ++pushed;
+    if (cage_filter->push(V, V_out)) {
+      // Frames the filter skipped (a shorter window after a parameter change) leave the window.
+      const std::int64_t out = cage_filter->output_frame();
+      while (!pending.empty() && pushed - static_cast<std::int64_t>(pending.size()) < out)
+        pending.pop_front();
+      if (!pending.empty()) {
+        RenderPtr done = std::move(pending.front());
+        pending.pop_front();
+        done->mesh.V = V_out;
+        done->lookahead_s += static_cast<double>(cage_filter->lookahead_frames()) / impl_->rate_hz;
+        hand_on(std::move(done));
+      }
+    }
     time_stage("surface", t0, monotonic_now_ns());
   }
   impl_->q_render.close();

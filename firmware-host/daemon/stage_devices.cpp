@@ -1,5 +1,8 @@
 #include "firmware-host/daemon/stage_devices.hpp"
 
+#include <chrono>
+#include <thread>
+
 #include "core/appearance/camera.hpp"
 #include "core/common/log.hpp"
 #include "sim/stage/performer_sources.hpp"
@@ -196,6 +199,16 @@ Status StageDevices::start(Callbacks cb) {
       sync_error_ = s.message();
       logger->error("sync line: start: {}", s.message());
     }
+  }
+  // Markers last, once every camera shows its first frame: a camera's start-up (an EGL context
+  // for a sim camera, stream negotiation for a real one) then never starves the pose path of
+  // CPU, and the first poses have cameras to colour them. Bounded: a camera that never sends a
+  // frame is reported by its health, not waited for.
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+  for (auto& cam : cameras_) {
+    while (cam.device && cam.error.empty() && cam.device->health().frames == 0 &&
+           std::chrono::steady_clock::now() < deadline)
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   if (Status s = markers_->start(cb.markers); !s) {
     markers_error_ = s.message();

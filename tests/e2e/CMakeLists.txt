@@ -4,7 +4,8 @@ toonstage_test(toonstage_e2e_tests
   DEPS toonstage_core_motion nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs
        opencv_imgproc PkgConfig::HTTPLIB
   LABELS sim network browser
-  TIMEOUT 120)
+  TIMEOUT 120
+  RUN_SERIAL)
 add_dependencies(toonstage_e2e_tests toonstaged toonstage)
 target_compile_definitions(toonstage_e2e_tests PRIVATE
   TOONSTAGED_BIN="$<TARGET_FILE:toonstaged>"

@@ -33,7 +33,8 @@ std::string stage_yaml(const StageOptions& o) {
     << "markers: {backend: hub-emulator, rate_hz: 120}\n"
     << "cameras:\n";
   for (int i = 0; i < 4; ++i)
-    y << "  - {name: cam" << i << ", backend: sim, width: 640, height: 480, fps: 30}\n";
+    y << "  - {name: cam" << i
+      << ", backend: sim, width: 640, height: 480, fps: 30, triggered: true}\n";
   y << "sync: {backend: sim, rate_hz: 30}\n"
     << "render: {width: " << o.render_width << ", height: " << o.render_height << ", fps: 30}\n"
     << "monitor: {bind: 127.0.0.1, port: 0}\n";
@@ -220,7 +221,9 @@ TEST(E2E, OscdumpReceivesPoseBundlesAtTheStageRate) {
   EXPECT_NEAR(rate, 120.0, 15.0) << "bundles/s seen by oscdump";
   const std::string s = slurp(dir.path() / "dump.txt");
   EXPECT_NE(s.find("/toonstage/joint/Hips/position fff"), std::string::npos);
-  EXPECT_NE(s.find("/toonstage/joint/LeftHand/rotation ffff"), std::string::npos);
+  // Orientation is solved for the root (a rigid fit of its markers); other joints are positions.
+  EXPECT_NE(s.find("/toonstage/joint/Hips/rotation ffff"), std::string::npos);
+  EXPECT_EQ(s.find("/toonstage/joint/LeftHand/rotation"), std::string::npos);
   EXPECT_NE(s.find("/toonstage/stamps hhhhhhhh"), std::string::npos);
 }
 

@@ -5,5 +5,5 @@ if(TARGET toonstaged AND TARGET toonstage_latency)
   add_test(NAME latency.smoke
            COMMAND bash "${PROJECT_SOURCE_DIR}/scripts/latency.sh" --smoke --rates 120
                    --build "${PROJECT_BINARY_DIR}")
-  set_tests_properties(latency.smoke PROPERTIES LABELS "network" TIMEOUT 60)
+  set_tests_properties(latency.smoke PROPERTIES LABELS "network" TIMEOUT 60 RUN_SERIAL TRUE)
 endif()
