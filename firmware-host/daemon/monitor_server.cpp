@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <map>
+#include <mutex>
 
 #include "core/common/log.hpp"
 #include "core/stage/frames.hpp"
@@ -35,6 +36,29 @@ int http_status(const Status& s) {
     default: return 500;
   }
 }
+#if defined(__SANITIZE_THREAD__)
+// ThreadSanitizer builds only. The compiled part of cpp-httplib (not instrumented) builds
+// function-local static regexes (Server::parse_request_line's) on the first request, in whichever
+// pool worker serves it; the other workers then read them through the inline guard-byte check, an
+// acquire TSan cannot see, and report a race with the first worker's construction. Serving one
+// request on a throwaway server first builds them on a thread that is joined before our server's
+// listener (and so its workers) exists: the construction then happens-before every use.
+void warm_up_httplib_statics() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    httplib::Server warm;
+    warm.Get("/", [](const httplib::Request&, httplib::Response& res) { res.status = 204; });
+    const int port = warm.bind_to_any_port("127.0.0.1");
+    if (port <= 0) return;
+    std::thread t([&warm] { warm.listen_after_bind(); });
+    for (int i = 0; i < 200 && !warm.is_running(); ++i) std::this_thread::sleep_for(5ms);
+    httplib::Client c("127.0.0.1", port);
+    c.Get("/");
+    warm.stop();
+    t.join();
+  });
+}
+#endif
 }  // namespace
 
 struct MonitorServer::Impl {
@@ -335,6 +359,9 @@ Status MonitorServer::start() {
         "changes still need the bearer token",
         opt.bind, port_);
   }
+#if defined(__SANITIZE_THREAD__)
+  warm_up_httplib_statics();
+#endif
   thread_ = std::thread([&svr] { svr.listen_after_bind(); });
   for (int i = 0; i < 200 && !svr.is_running(); ++i) std::this_thread::sleep_for(5ms);
   logger->info("monitor on http://{}:{}/", opt.bind, port_);
