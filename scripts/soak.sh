@@ -12,9 +12,9 @@
 # the simulated devices have them, else reported as NOT INJECTED with the key it needs:
 #   hub unplug/replug every 30 s         markers.faults.unplug_every_s / unplug_s
 #   1% corrupted hub packets             markers.faults.corrupt_ratio
-#   a camera stalls for 2 s              cameras[0].faults.stall_at_s / stall_s
-#   Aravis fake camera packet loss       arv-fake-gv-camera-0.8 --gvsp-lost-ratio 10, camera
-#                                        backend aravis (needs the daemon's aravis camera)
+#   a camera stalls for 2 s              cameras[0].faults.stall_at_s / stall_s (mid-soak)
+#   Aravis fake camera packet loss       arv-fake-gv-camera-0.8 -r 10 (1% of GVSP packets lost)
+#                                        on 127.0.0.1, an extra `aravis` camera in the config
 #   an MJPEG client that stops reading   a raw socket on /stream.mjpeg, never read (always)
 # Takes are recorded back to back through the API (POST /api/takes, /api/takes/stop) and every
 # one is re-read by soak_check_take at the end.
@@ -87,8 +87,27 @@ if [ ${#marker_faults[@]} -gt 0 ]; then
   with_marker_faults "$config" "$config.new" "${marker_faults[@]}"
   mv "$config.new" "$config"
 fi
-fault_state[camera_stall]="NOT INJECTED: needs cameras[].faults.stall_at_s / stall_s in the stage config"
-fault_state[aravis_loss]="NOT INJECTED: the daemon's pipeline has no aravis camera backend yet"
+# The camera stall: the first camera stops for 2 s in the middle of the soak.
+stall_at=$(( seconds / 2 ))
+if grep -q '{name: cam0,' "$config"; then
+  sed -i "s/{name: cam0,/{name: cam0, faults: {stall_at_s: $stall_at, stall_s: 2},/" "$config"
+  fault_state[camera_stall]=injected
+else
+  fault_state[camera_stall]="NOT INJECTED: the base config has no sim camera cam0"
+fi
+# Aravis's fake GigE Vision camera on loopback, losing 1% of its stream packets.
+fake=/usr/bin/arv-fake-gv-camera-0.8
+if [ -x "$fake" ]; then
+  "$fake" -i 127.0.0.1 -s SOAK0001 -r 10 >"$work/fake-camera.log" 2>&1 &
+  pids_to_stop+=($!)
+  sleep 0.5
+  awk '{ print } /^cameras:[[:space:]]*(#.*)?$/ {
+    print "  - {name: gige0, backend: aravis, device: \"127.0.0.1\", width: 512, height: 512, fps: 20, pixel_format: gray8}" }' \
+    "$config" >"$config.new" && mv "$config.new" "$config"
+  fault_state[aravis_loss]=injected
+else
+  fault_state[aravis_loss]="NOT INJECTED: $fake missing (apt-get install aravis-tools)"
+fi
 fault_state[mjpeg_stall]=injected
 
 # --- start the daemon
@@ -110,6 +129,24 @@ metric() {  # metric NAME: the sum of every sample of that metric in /metrics
   { curl -s --max-time 5 "$base/metrics" || true; } |
     awk -v n="$1" '$1 == n || index($1, n "{") == 1 { s += $2 } END { printf "%d", s }'
 }
+metric_dev() {  # metric_dev NAME DEVICE: one device's sample of a metric
+  { curl -s --max-time 5 "$base/metrics" || true; } |
+    awk -v k="$1{device=\"$2\"}" '$1 == k { s += $2 } END { printf "%d", s }'
+}
+device_counters() {  # device_counters NAME: drops+errors+reconnects+backend counters, /api/status
+  { curl -s --max-time 5 "$base/api/status" || true; } | python3 -c '
+import json, sys
+try:
+    d = json.load(sys.stdin)
+except Exception:
+    print(0); sys.exit()
+n = 0
+for dev in d.get("devices", []):
+    if dev.get("name") == sys.argv[1]:
+        n += dev.get("drops", 0) + dev.get("errors", 0) + dev.get("reconnects", 0)
+        n += sum(v for k, v in dev.get("counters", {}).items() if any(w in k for w in ("lost", "resen", "missing", "timeout")))
+print(n)' "$1"
+}
 sample() {  # "rss_kb fds threads"
   local rss thr
   rss=$(awk '/^VmRSS:/ {print $2}' "/proc/$dpid/status" 2>/dev/null || echo 0)
@@ -121,12 +158,17 @@ take_start() {
     -d "{\"name\": \"soak-$1\"}" "$base/api/takes" >>"$work/takes.log" || true
   echo >>"$work/takes.log"
 }
-take_stop() { curl -s --max-time 30 -X POST "${auth[@]}" "$base/api/takes/stop" >>"$work/takes.log" || true; echo >>"$work/takes.log"; }
+take_stop() { curl -s --max-time 30 -X POST "${auth[@]}" -d '' "$base/api/takes/stop" >>"$work/takes.log" || true; echo >>"$work/takes.log"; }
 
 # Warm-up: the pipeline's queues, the renderer and the allocator settle before the baseline.
-warmup=$(( seconds / 10 )); [ "$warmup" -lt 10 ] && warmup=10; [ "$warmup" -gt 60 ] && warmup=60
+warmup=$(( seconds / 10 )); [ "$warmup" -lt 20 ] && warmup=20; [ "$warmup" -gt 60 ] && warmup=60
 echo "== soak: ${seconds}s on $base (pid $dpid), warm-up ${warmup}s, work dir $work"
+# One take is recorded during the warm-up too, so the recorder's buffers (video encoder, writers)
+# are part of the baseline rather than counted as growth.
+take_start warmup
 sleep "$warmup"
+take_stop
+sleep 1
 kill -0 "$dpid" 2>/dev/null || { echo "soak: FAIL: the daemon died during warm-up"; tail -5 "$log"; exit 1; }
 read -r rss0 fds0 thr0 < <(sample)
 
@@ -160,6 +202,13 @@ if [ "$died" = 0 ]; then
   drops=$(metric toonstage_drops_total)
   client_drops=$(( $(metric toonstage_monitor_client_drops_total) - client_drops0 ))
   read -r rss1 fds1 thr1 < <(sample)
+  # Each injected fault must show in the daemon's own reports.
+  declare -A fault_seen=(
+    [hub_unplug]=$(metric_dev toonstage_device_reconnects_total markers)
+    [hub_corrupt]=$(metric_dev toonstage_device_errors_total markers)
+    [camera_stall]=$(metric_dev toonstage_device_drops_total cam0)
+    [aravis_loss]=$(device_counters gige0)
+    [mjpeg_stall]=$client_drops)
 fi
 exec 3>&-
 
@@ -180,7 +229,16 @@ if [ "$died" = 0 ]; then
   awk -v g="$growth" 'BEGIN { exit !(g >= 5.0) }' && fail+=("RSS grew ${growth}% after warm-up (limit 5%)")
   [ "$fds2" -gt "$fds0" ] && fail+=("file descriptors grew: $fds0 -> $fds2")
   [ "$thr2" -gt "$thr0" ] && fail+=("threads grew: $thr0 -> $thr2")
-  [ "$max_gap" -gt 1 ] && fail+=("no new pose for ${max_gap}s in a row")
+  # A hub unplug stops poses for its length; after the replug they must flow within 1 s (one
+  # more second of sampling granularity).
+  allowed_gap=1
+  [ "${fault_state[hub_unplug]}" = injected ] && allowed_gap=3
+  [ "$max_gap" -gt "$allowed_gap" ] && fail+=("no new pose for ${max_gap}s in a row (allowed ${allowed_gap}s)")
+  for f in hub_unplug hub_corrupt camera_stall aravis_loss mjpeg_stall; do
+    if [ "${fault_state[$f]}" = injected ] && [ "${fault_seen[$f]:-0}" -le 0 ]; then
+      fail+=("fault $f was injected but the daemon never reported it")
+    fi
+  done
   [ "${reader_bytes:-0}" -gt 0 ] || fail+=("a second MJPEG reader got nothing while a client was stalled")
   [ "$client_drops" -gt 0 ] || fail+=("the stalled MJPEG client was never reported (client drops did not move)")
 fi
@@ -201,11 +259,13 @@ grep -E 'runtime error|AddressSanitizer|ThreadSanitizer|terminate called' "$log"
 injected=0 survived=0
 echo "== soak figures (${seconds}s, warm-up ${warmup}s)"
 for f in hub_unplug hub_corrupt camera_stall aravis_loss mjpeg_stall; do
-  printf '  fault %-13s %s\n' "$f" "${fault_state[$f]}"
+  printf '  fault %-13s %s' "$f" "${fault_state[$f]}"
   if [ "${fault_state[$f]}" = injected ]; then
     injected=$(( injected + 1 ))
     [ "$died" = 0 ] && survived=$(( survived + 1 ))
+    [ "$died" = 0 ] && printf ' (reported: %s)' "${fault_seen[$f]:-0}"
   fi
+  printf '\n' 
 done
 echo "  faults injected:      $injected of 5 kinds, survived: $survived"
 if [ "$died" = 0 ]; then

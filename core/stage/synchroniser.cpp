@@ -31,6 +31,16 @@ void Synchroniser::push_sync(const SyncPulse& pulse) {
 void Synchroniser::push_markers(std::shared_ptr<const MarkerFrame> frame) {
   ++stats_.marker_frames;
   const std::uint64_t seq = frame->sequence;
+  // A counter that falls back further than any reordering could is a new stream (a replugged or
+  // power-cycled device restarts its frame counter): what is pending goes out first, then the
+  // sequence bookkeeping starts over. Without this every later frame would count as late.
+  if (markers_started_ && seq + kReorderWindow < last_marker_sequence_) {
+    ++stats_.marker_restarts;
+    while (!pending_.empty()) emit_front(frame->host_receipt_ns, restarted_);
+    emitted_any_ = false;
+    markers_started_ = false;
+    last_marker_sequence_ = 0;
+  }
   // Late or duplicate relative to what was already emitted or is pending.
   if (emitted_any_ && seq <= last_emitted_sequence_) {
     ++stats_.marker_late;
@@ -186,7 +196,8 @@ void Synchroniser::emit_front(Nanos now, std::vector<StageFrame>& out) {
 }
 
 std::vector<StageFrame> Synchroniser::poll(Nanos now) {
-  std::vector<StageFrame> out;
+  std::vector<StageFrame> out = std::move(restarted_);
+  restarted_.clear();
   while (!pending_.empty()) {
     const Pending& p = pending_.front();
     bool ready = now - p.receipt >= options_.max_wait_ns;
@@ -212,7 +223,8 @@ std::vector<StageFrame> Synchroniser::poll(Nanos now) {
 }
 
 std::vector<StageFrame> Synchroniser::flush(Nanos now) {
-  std::vector<StageFrame> out;
+  std::vector<StageFrame> out = std::move(restarted_);
+  restarted_.clear();
   while (!pending_.empty()) emit_front(now, out);
   return out;
 }

@@ -52,8 +52,9 @@ class Synchroniser {
   struct Stats {
     std::uint64_t stage_frames = 0;
     std::uint64_t marker_frames = 0, marker_drops = 0, marker_duplicates = 0, marker_late = 0;
-    std::uint64_t overflow = 0;        // marker frames emitted early because max_pending was hit
-    std::uint64_t unknown_camera = 0;  // frames from a camera not in the options
+    std::uint64_t marker_restarts = 0;  // the device's frame counter started over (a replug)
+    std::uint64_t overflow = 0;         // marker frames emitted early because max_pending was hit
+    std::uint64_t unknown_camera = 0;   // frames from a camera not in the options
     std::uint64_t sync_pulses = 0;
     std::vector<CameraStats> cameras;
   };
@@ -75,6 +76,8 @@ class Synchroniser {
   std::size_t pending() const { return pending_.size(); }
 
  private:
+  // A marker frame further behind the newest than this is a counter restart, not a reorder.
+  static constexpr std::uint64_t kReorderWindow = 64;
   struct Pending {
     StageFrame frame;
     Nanos receipt = 0;
@@ -99,6 +102,7 @@ class Synchroniser {
   std::vector<CameraState> cameras_;
   std::map<std::string, std::size_t> camera_index_;
   std::deque<Pending> pending_;            // ordered by marker sequence
+  std::vector<StageFrame> restarted_;      // emitted at a counter restart, handed out by poll()
   std::map<std::uint64_t, Nanos> pulses_;  // trigger count -> edge time (bounded)
   bool markers_started_ = false;
   std::uint64_t last_marker_sequence_ = 0;  // highest seen

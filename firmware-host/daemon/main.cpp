@@ -1,10 +1,15 @@
 // toonstaged: the stage daemon (see firmware-host/daemon/daemon.hpp).
+#include <malloc.h>
 #include <CLI/CLI.hpp>
 
 #include "core/common/version.hpp"
 #include "firmware-host/daemon/daemon.hpp"
 
 int main(int argc, char** argv) {
+  // glibc gives threads their own malloc arenas (up to 8 per core) and keeps what they freed. The
+  // daemon starts a thread per take and per client, so each take left ~10 MB behind in arenas
+  // nobody reused (the soak's RSS criterion); two arenas hold RSS flat across takes.
+  mallopt(M_ARENA_MAX, 2);
   using namespace toonstage;
   CLI::App app{"toonstaged: live cartoon preview daemon for a motion-capture stage"};
   app.set_version_flag("--version", std::string("toonstaged ") + kVersion);

@@ -28,7 +28,7 @@ const std::string& monitor_page_html() {
 <main><div><div id="views">
  <img id="toon" src="/stream.mjpeg" alt="toon view">
  <canvas id="skel" width="480" height="540"></canvas></div>
- <section><h2>capture → screen</h2><div id="delay">–</div>
+ <section><h2>capture → screen</h2><div id="delay">–</div><div id="toondelay">toon: –</div>
   <div class="bar"><span id="bl" style="background:#4f86f7;width:0"></span><span id="bp" style="background:#fc6;width:0"></span><span id="bn" style="background:#7d7;width:0"></span></div>
   <div>blue: filter lookahead L · yellow: pipeline · green: network + browser</div>
   <table id="stages"></table></section></div>
@@ -54,6 +54,10 @@ clock().catch(()=>{}); setInterval(()=>clock().catch(()=>{}),10000);
 const es=new EventSource("/events");
 es.addEventListener("skeleton",e=>{skeleton=JSON.parse(e.data);});
 es.addEventListener("pose",e=>{pose=JSON.parse(e.data);frames++;$("frame").textContent=pose.frame;showDelay(pose);});
+es.addEventListener("toon",e=>{const t=JSON.parse(e.data);if(offsetNs===null||!t.stamps)return;
+  const s=t.stamps,ms=(a,b)=>((a-b)/1e6).toFixed(1);
+  $("toondelay").textContent="toon: "+ms(s.sent,s.capture)+" ms to the socket (lookahead "+(t.lookahead_ms||0).toFixed(1)+
+    " ms, render "+ms(s.rendered,s.solved)+" ms, encode "+ms(s.encoded,s.rendered)+" ms)";});
 es.onerror=()=>{$("state").textContent="disconnected";$("state").className="bad";};
 function showDelay(p){
   if(offsetNs===null||!p.stamps||!p.stamps.capture)return;

@@ -14,6 +14,7 @@
 #include "core/appearance/diffusion_contraction.hpp"
 #include "core/appearance/projective_colour.hpp"
 #include "core/common/log.hpp"
+#include "core/common/thread_priority.hpp"
 #include "core/filter/motion_filter.hpp"
 #include "core/motion/bvh.hpp"
 #include "core/motion/marker_set.hpp"
@@ -151,6 +152,7 @@ void push_waiting(Q& q, T item, const std::atomic<bool>& stopping) {
 struct Pipeline::Impl {
   explicit Impl(std::size_t depth)
       : q_ingest(depth * 16),
+        q_cameras(8),
         q_filter(depth),
         q_stretch(depth),
         q_pose(depth),
@@ -158,7 +160,10 @@ struct Pipeline::Impl {
         q_render(2),
         q_toon(depth),
         q_colour(2) {}
-  BoundedQueue<IngestItem> q_ingest;
+  BoundedQueue<IngestItem> q_ingest;  // marker frames and sync edges (small, never waits)
+  // Camera frames (large: an image each), for the colour branch only: a short queue, so what a
+  // busy moment leaves behind is a few images, not hundreds of megabytes.
+  BoundedQueue<std::shared_ptr<const stage::CameraFrame>> q_cameras;
   BoundedQueue<FramePtr> q_filter, q_stretch, q_pose;
   BoundedQueue<RenderPtr> q_surface, q_render, q_toon;
   BoundedQueue<std::shared_ptr<ColourJob>> q_colour;
@@ -332,7 +337,7 @@ Status Pipeline::start() {
   };
   cb.camera = [this](std::shared_ptr<const stage::CameraFrame> f) {
     impl_->camera_frames.fetch_add(1, std::memory_order_relaxed);
-    impl_->q_ingest.push({nullptr, std::move(f), std::nullopt});  // never waits: colour only
+    impl_->q_cameras.push(std::move(f));  // never waits: colour only
   };
   cb.sync = [this](const stage::SyncPulse& p) {
     impl_->sync_pulses.fetch_add(1, std::memory_order_relaxed);
@@ -350,6 +355,7 @@ void Pipeline::stop() {
   stopping_ = true;
   if (impl_->devices) impl_->devices->stop();  // no callback runs after this
   impl_->q_ingest.close();
+  impl_->q_cameras.close();
   for (auto* q : {&impl_->q_filter, &impl_->q_stretch, &impl_->q_pose}) q->close();
   for (auto* q : {&impl_->q_surface, &impl_->q_render, &impl_->q_toon}) q->close();
   impl_->q_colour.close();
@@ -382,6 +388,7 @@ void Pipeline::run_solve() {
       colour_opt.match_tolerance_ns * 3,
       static_cast<Nanos>(
           2e9 / std::max(1.0, config_.cameras.empty() ? 30.0 : config_.cameras.front().fps)));
+  colour_opt.max_camera_buffer = 4;  // images: a few per camera are enough to match
   stage::Synchroniser colour_sync(colour_opt);
   const bool colour = options_.render && !camera_ids.empty();
   // The captured poses by marker sequence, until the colour synchroniser emits their instant.
@@ -395,6 +402,7 @@ void Pipeline::run_solve() {
   std::uint64_t frames_in = 0;
   Nanos last_marker = 0;
   bool logged_unsolved = false;
+  std::uint64_t restarts = 0;
 
   auto solve_frame = [&](const stage::StageFrame& sf, Nanos now) {
     const Nanos t0 = monotonic_now_ns();
@@ -463,15 +471,22 @@ void Pipeline::run_solve() {
         last_marker = now;
         pose_sync.push_markers(item->markers);
         if (colour) colour_sync.push_markers(item->markers);
-      } else if (item->camera) {
-        if (colour) colour_sync.push_camera(item->camera);
       } else if (item->sync) {
         if (colour) colour_sync.push_sync(*item->sync);
       }
     } else if (impl_->q_ingest.closed()) {
       break;
     }
+    while (auto cam = impl_->q_cameras.try_pop())
+      if (colour) colour_sync.push_camera(*cam);
     for (const auto& sf : pose_sync.poll(now)) solve_frame(sf, now);
+    if (pose_sync.stats().marker_restarts != restarts) {
+      // The source's frame counter started over (a replug): the solver's gap state and the
+      // poses kept by sequence belong to the old stream.
+      restarts = pose_sync.stats().marker_restarts;
+      logger->info("markers: the source's frame counter started over (restart {})", restarts);
+      recent.clear();
+    }
     if (colour) {
       for (auto& sf : colour_sync.poll(now)) {
         impl_->sync_stage_frames.fetch_add(1, std::memory_order_relaxed);
@@ -651,7 +666,7 @@ void Pipeline::run_pose_output() {
     FramePtr f = std::move(*item);
     const Nanos t0 = monotonic_now_ns();
     f->stamps.sent = t0;
-    if (monitor_) {
+    if (MonitorServer* monitor = monitor_.load(std::memory_order_acquire)) {
       json.clear();
       json += "{\"frame\":";
       json += std::to_string(f->index);
@@ -678,7 +693,7 @@ void Pipeline::run_pose_output() {
         json += buf;
       }
       json += "]}";
-      monitor_->publish_event("pose", json);
+      monitor->publish_event("pose", json);
     }
     if (osc_ && osc_->is_open()) {
       OscPose op;
@@ -824,6 +839,7 @@ void Pipeline::run_surface() {
 // rho is the running mean, smoothed by diffusion-contraction and handed to the render branch.
 void Pipeline::run_colour() {
   auto logger = log::get("colour");
+  set_thread_niceness(kBestEffortNiceness);
   const auto& perf = impl_->performer;
   const auto& models = impl_->devices->camera_models();
   const int nv = perf.mesh.vertex_count();
@@ -893,6 +909,7 @@ void Pipeline::run_colour() {
 
 void Pipeline::run_render() {
   auto logger = log::get("render");
+  set_thread_niceness(kBestEffortNiceness);  // before the EGL context: llvmpipe inherits it
   const int W = config_.render.width, H = config_.render.height;
   std::unique_ptr<render::ToonRenderer> renderer;
   try {
@@ -993,7 +1010,23 @@ void Pipeline::run_toon_output() {
     RenderPtr job = std::move(*item);
     const Nanos t0 = monotonic_now_ns();
     job->stamps.sent = t0;
-    if (monitor_) monitor_->publish_jpeg(*job->jpeg);
+    if (MonitorServer* monitor = monitor_.load(std::memory_order_acquire)) {
+      monitor->publish_jpeg(*job->jpeg);
+      // The toon frame's stamps (issue: latency you can see), as the pose events carry theirs.
+      const auto& st = job->stamps;
+      nlohmann::json ev{{"frame", job->index},
+                        {"lookahead_ms", job->lookahead_s * 1e3},
+                        {"stamps",
+                         {{"capture", st.capture},
+                          {"receipt", st.receipt},
+                          {"synchronised", st.synchronised},
+                          {"filtered", st.filtered},
+                          {"solved", st.solved},
+                          {"rendered", st.rendered},
+                          {"encoded", st.encoded},
+                          {"sent", st.sent}}}};
+      monitor->publish_event("toon", ev.dump());
+    }
     if (recorder_ && recorder_->recording()) {
       auto r = std::make_shared<RecordItem>();
       r->type = RecordType::kToon;
@@ -1043,7 +1076,8 @@ std::string Pipeline::skeleton_json() const {
 
 std::uint64_t Pipeline::total_drops() const {
   std::uint64_t d = 0;
-  d += impl_->q_ingest.counters().dropped + impl_->q_colour.counters().dropped;
+  d += impl_->q_ingest.counters().dropped + impl_->q_colour.counters().dropped +
+       impl_->q_cameras.counters().dropped;
   for (auto* q : {&impl_->q_filter, &impl_->q_stretch, &impl_->q_pose}) d += q->counters().dropped;
   for (auto* q : {&impl_->q_surface, &impl_->q_render, &impl_->q_toon}) d += q->counters().dropped;
   return d;
@@ -1081,6 +1115,7 @@ nlohmann::json Pipeline::status() const {
         {"pushed", c.pushed}, {"dropped", c.dropped}, {"high_water", c.high_water}};
   };
   queues.push_back(qjson("ingest", impl_->q_ingest.counters()));
+  queues.push_back(qjson("cameras", impl_->q_cameras.counters()));
   for (const auto& [n, q] : fq) queues.push_back(qjson(n, q->counters()));
   queues.push_back(qjson("colour", impl_->q_colour.counters()));
   for (const auto& [n, q] : rq) queues.push_back(qjson(n, q->counters()));
@@ -1133,6 +1168,8 @@ std::string Pipeline::metrics() const {
       {"surface", &impl_->q_surface}, {"render", &impl_->q_render}, {"toon_out", &impl_->q_toon}};
   m << "toonstage_queue_dropped_total{queue=\"ingest\"} " << impl_->q_ingest.counters().dropped
     << "\n";
+  m << "toonstage_queue_dropped_total{queue=\"cameras\"} " << impl_->q_cameras.counters().dropped
+    << "\n";
   m << "toonstage_queue_dropped_total{queue=\"colour\"} " << impl_->q_colour.counters().dropped
     << "\n";
   for (const auto& [n, q] : fq)
@@ -1175,6 +1212,10 @@ std::string Pipeline::metrics() const {
        "# TYPE toonstage_device_errors_total counter\n";
   for (const auto& d : devs)
     m << "toonstage_device_errors_total{device=\"" << d.name << "\"} " << d.errors << "\n";
+  m << "# HELP toonstage_device_reconnects_total Times a device was found again after a loss.\n"
+       "# TYPE toonstage_device_reconnects_total counter\n";
+  for (const auto& d : devs)
+    m << "toonstage_device_reconnects_total{device=\"" << d.name << "\"} " << d.reconnects << "\n";
   return m.str();
 }
 

@@ -87,8 +87,9 @@ class Pipeline {
   Pipeline(const Pipeline&) = delete;
   Pipeline& operator=(const Pipeline&) = delete;
 
-  // Outputs (each optional). Set before start().
-  void set_monitor(MonitorServer* m) { monitor_ = m; }
+  // Outputs (each optional). OSC and the recorder are set before start().
+  // The monitor may come after start() (it serves the running pipeline's status).
+  void set_monitor(MonitorServer* m) { monitor_.store(m, std::memory_order_release); }
   void set_osc(OscSender* o) { osc_ = o; }
   void set_recorder(Recorder* r) { recorder_ = r; }
 
@@ -134,7 +135,7 @@ class Pipeline {
   DaemonConfig config_;
   ParamsStore* params_;
   PipelineOptions options_;
-  MonitorServer* monitor_ = nullptr;
+  std::atomic<MonitorServer*> monitor_{nullptr};
   OscSender* osc_ = nullptr;
   Recorder* recorder_ = nullptr;
   std::unique_ptr<Impl> impl_;

@@ -303,7 +303,7 @@ std::vector<std::string> StageDevices::marker_labels() const {
 std::vector<StageDevices::Counts> StageDevices::counts() const {
   std::vector<Counts> out;
   auto add = [&](const std::string& name, const drivers::Health& h) {
-    out.push_back({name, h.fps, h.frames, h.drops, h.errors});
+    out.push_back({name, h.fps, h.frames, h.drops, h.errors, h.reconnects});
   };
   if (markers_) add("markers", markers_->health());
   for (const auto& cam : cameras_)

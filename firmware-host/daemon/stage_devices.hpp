@@ -69,7 +69,7 @@ class StageDevices {
   struct Counts {
     std::string name;
     double fps = 0;
-    std::uint64_t frames = 0, drops = 0, errors = 0;
+    std::uint64_t frames = 0, drops = 0, errors = 0, reconnects = 0;
   };
   std::vector<Counts> counts() const;
 

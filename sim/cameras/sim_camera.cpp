@@ -6,6 +6,7 @@
 #include <deque>
 
 #include "core/common/log.hpp"
+#include "core/common/thread_priority.hpp"
 
 namespace toonstage::sim {
 namespace {
@@ -135,6 +136,9 @@ void SimCamera::hardware_trigger(std::uint64_t count, stage::Nanos edge_ns) {
 }
 
 void SimCamera::run() {
+  // A simulated camera stands in for a separate device: it must not take CPU from the stage's
+  // real-time path (its renderer's threads inherit this).
+  set_thread_niceness(kBestEffortNiceness);
   source_ = options_.source(options_.settings);
   if (!source_) {
     logger()->error("{}: frame source failed to start", options_.id);

@@ -170,6 +170,41 @@ TEST(Synchroniser, CountsDropsDuplicatesAndLateFrames) {
   EXPECT_EQ(st.unknown_camera, 1u);
 }
 
+// A replugged hub starts its frame counter again from 0: the new stream is taken as a new
+// stream (pending frames first), not as thousands of late frames.
+TEST(Synchroniser, AFrameCounterThatStartsOverIsANewStream) {
+  SynchroniserOptions o;  // markers only: the pose path's synchroniser
+  Synchroniser sync(o);
+  std::vector<std::uint64_t> emitted;
+  auto frame = [](std::uint64_t seq, Nanos t) {
+    auto f = std::make_shared<MarkerFrame>();
+    f->sequence = seq;
+    f->device_time_us = t / 1000;
+    f->host_receipt_ns = t + kMs;
+    return f;
+  };
+  Nanos t = 1'000 * kMs;
+  for (std::uint64_t k = 0; k < 500; ++k, t += 8 * kMs) {
+    sync.push_markers(frame(k, t));
+    for (const auto& sf : sync.poll(t + kMs)) emitted.push_back(sf.markers->sequence);
+  }
+  t += 1'000 * kMs;  // unplugged for a second
+  for (std::uint64_t k = 0; k < 100; ++k, t += 8 * kMs) {
+    sync.push_markers(frame(k, t));
+    for (const auto& sf : sync.poll(t + kMs)) emitted.push_back(sf.markers->sequence);
+  }
+  ASSERT_EQ(emitted.size(), 600u);
+  EXPECT_EQ(emitted[499], 499u);
+  EXPECT_EQ(emitted[500], 0u);
+  EXPECT_EQ(emitted.back(), 99u);
+  EXPECT_EQ(sync.stats().marker_restarts, 1u);
+  EXPECT_EQ(sync.stats().marker_late, 0u);
+  // A frame a few behind the newest is still a reordered frame, not a restart.
+  sync.push_markers(frame(90, t));
+  EXPECT_EQ(sync.stats().marker_late, 1u);
+  EXPECT_EQ(sync.stats().marker_restarts, 1u);
+}
+
 TEST(Synchroniser, HoldsBoundedStateWhenCamerasNeverCome) {
   auto o = Stage::make_options();
   o.max_pending = 32;
