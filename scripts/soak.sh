@@ -51,8 +51,9 @@ mkdir -p "$state"
 chmod 700 "$state"
 log=$work/daemon.log
 pids_to_stop=()
+fake_pid=
 cleanup() {
-  for p in "${pids_to_stop[@]}"; do kill "$p" 2>/dev/null || true; done
+  for p in "${pids_to_stop[@]}" $fake_pid; do kill "$p" 2>/dev/null || true; done
   exec 3>&- 2>/dev/null || true
 }
 trap cleanup EXIT
@@ -99,7 +100,7 @@ fi
 fake=/usr/bin/arv-fake-gv-camera-0.8
 if [ -x "$fake" ]; then
   "$fake" -i 127.0.0.1 -s SOAK0001 -r 10 >"$work/fake-camera.log" 2>&1 &
-  pids_to_stop+=($!)
+  fake_pid=$!
   sleep 0.5
   awk '{ print } /^cameras:[[:space:]]*(#.*)?$/ {
     print "  - {name: gige0, backend: aravis, device: \"127.0.0.1\", width: 512, height: 512, fps: 20, pixel_format: gray8}" }' \

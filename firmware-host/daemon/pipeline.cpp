@@ -150,9 +150,9 @@ void push_waiting(Q& q, T item, const std::atomic<bool>& stopping) {
 }  // namespace
 
 struct Pipeline::Impl {
-  explicit Impl(std::size_t depth)
+  Impl(std::size_t depth, std::size_t cameras)
       : q_ingest(depth * 16),
-        q_cameras(8),
+        q_cameras(4 * cameras + 4),  // a few trigger edges' worth of every camera
         q_filter(depth),
         q_stretch(depth),
         q_pose(depth),
@@ -208,7 +208,8 @@ Pipeline::Pipeline(const DaemonConfig& config, ParamsStore* params, PipelineOpti
     : config_(config),
       params_(params),
       options_(options),
-      impl_(std::make_unique<Impl>(static_cast<std::size_t>(config.pipeline.queue_depth))) {
+      impl_(std::make_unique<Impl>(static_cast<std::size_t>(config.pipeline.queue_depth),
+                                   config.cameras.size())) {
   for (const auto& s : kStages) impl_->stage_stats[s] = std::make_unique<LatencyStats>(4096);
 }
 
