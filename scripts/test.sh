@@ -1,16 +1,15 @@
 #!/usr/bin/env bash
 # Builds toonstage and runs every test, from nothing on a fresh Debian 12 machine (as root):
 #   1. installs the Debian packages it needs (scripts/install-deps.sh, idempotent);
-#   2. Release build, the whole CTest suite (unit, sim, network, browser, data, e2e);
+#   2. Release build, the whole CTest suite (unit, sim, network, browser, data, e2e), then the
+#      60 s soak of the daemon with faults injected (scripts/soak.sh);
 #   3. ASan+UBSan build, the unit tests of the parsers and numeric core under the sanitizers;
 #   4. (hardening) a 20 s libFuzzer smoke of every fuzz target (scripts/fuzz.sh, clang build in
-#      build/fuzz). Opt-in: TOONSTAGE_SOAK=1 adds the 60 s soak with faults (scripts/soak.sh; not
-#      yet passing: most fault kinds have no injection knob in the pipeline yet, and one thread and
-#      one fd stay after a stalled MJPEG client leaves), TOONSTAGE_TSAN=1 a ThreadSanitizer build of
-#      the threaded pipeline/driver tests (a third sanitizer build does not fit the 40-minute CI
-#      budget on 2 cores beside the others).
+#      build/fuzz). Opt-in: TOONSTAGE_TSAN=1 a ThreadSanitizer build of the threaded
+#      pipeline/driver tests (a third sanitizer build does not fit the 40-minute CI budget on 2
+#      cores beside the others; it has not had a clean run yet, see docs/performance.md).
 # Environment: TOONSTAGE_JOBS (default: nproc), TOONSTAGE_SKIP_SANITIZERS=1 to skip step 3,
-# TOONSTAGE_SKIP_FUZZ=1 to skip the fuzz smoke, TOONSTAGE_SOAK=1, TOONSTAGE_TSAN=1.
+# TOONSTAGE_SKIP_FUZZ=1 to skip the fuzz smoke, TOONSTAGE_SKIP_SOAK=1, TOONSTAGE_TSAN=1.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 jobs=${TOONSTAGE_JOBS:-$(nproc)}
@@ -22,6 +21,11 @@ cmake -S . -B build/release -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
 cmake --build build/release -j "$jobs"
 echo "== tests (release)"
 ctest --test-dir build/release --output-on-failure -j "$jobs" --timeout 600
+if [ "${TOONSTAGE_SKIP_SOAK:-0}" != 1 ]; then
+  # 60 s of the release daemon on the simulated stage with every fault kind injected.
+  echo "== soak (60 s, release build)"
+  bash scripts/soak.sh -t 60 -b build/release
+fi
 
 if [ "${TOONSTAGE_SKIP_SANITIZERS:-0}" != 1 ]; then
   # The unit tests of the parsers and the numeric core (BVH, C3D, marker sets, filter, stretch
@@ -60,14 +64,12 @@ if [ "${TOONSTAGE_TSAN:-0}" = 1 ]; then
   # A report is a bug until a comment in tests/tsan.supp says why it is not (only uninstrumented
   # libraries are listed there). latency.smoke is a timing benchmark whose tools are not built
   # here. TSAN_OPTIONS reaches the toonstaged the e2e tests start.
+  # OMP_NUM_THREADS=1: CHOLMOD's OpenMP regions run in libgomp, which is not instrumented (its
+  # threads' memsets on CHOLMOD workspace show as races TSan cannot see synchronised).
+  OMP_NUM_THREADS=1 \
   TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$PWD/tests/tsan.supp" \
     ctest --test-dir build/tsan -L 'unit|sim|network' -E '_NOT_BUILT|^latency[.]smoke$' \
           --output-on-failure -j "$jobs" --timeout 900
-fi
-if [ "${TOONSTAGE_SOAK:-0}" = 1 ]; then
-  # 60 s soak of the release daemon on the simulated stage with faults (scripts/soak.sh).
-  echo "== soak (60 s, release build)"
-  bash scripts/soak.sh -t 60 -b build/release
 fi
 if [ "${TOONSTAGE_SKIP_FUZZ:-0}" != 1 ]; then
   echo "== fuzz smoke (20 s per target)"

@@ -1,5 +1,7 @@
 #include "core/motion/marker_set.hpp"
 
+#include <cctype>
+
 #include "core/common/error.hpp"
 
 #include <yaml-cpp/yaml.h>
@@ -276,10 +278,42 @@ Eigen::MatrixX3d virtual_markers(const MarkerBinding& b, std::span<const double>
   return out;
 }
 
+namespace {
+
+// "Subject:LASI " -> "lasi": Vicon Nexus prefixes labels with the subject name, other writers
+// pad them with spaces (C3D labels are fixed-width) or change case.
+std::string label_key(std::string_view label) {
+  if (const auto colon = label.rfind(':'); colon != std::string_view::npos)
+    label.remove_prefix(colon + 1);
+  while (!label.empty() && (label.back() == ' ' || label.back() == '\0')) label.remove_suffix(1);
+  while (!label.empty() && label.front() == ' ') label.remove_prefix(1);
+  std::string key(label);
+  for (auto& c : key) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return key;
+}
+
+}  // namespace
+
 std::vector<int> match_labels(const MarkerSet& set, const std::vector<std::string>& labels) {
   std::vector<int> out;
   out.reserve(labels.size());
-  for (const auto& l : labels) out.push_back(set.marker_index(l));
+  std::vector<std::string> keys;
+  for (const auto& m : set.markers) keys.push_back(label_key(m.label));
+  std::vector<bool> taken(set.markers.size(), false);
+  for (const auto& l : labels) {
+    int k = set.marker_index(l);  // exact first
+    if (k < 0) {
+      const std::string key = label_key(l);
+      for (std::size_t i = 0; i < keys.size(); ++i)
+        if (!taken[i] && !key.empty() && keys[i] == key) {
+          k = static_cast<int>(i);
+          break;
+        }
+    }
+    if (k >= 0 && taken[static_cast<std::size_t>(k)]) k = -1;  // one file marker per set marker
+    if (k >= 0) taken[static_cast<std::size_t>(k)] = true;
+    out.push_back(k);
+  }
   return out;
 }
 

@@ -108,7 +108,9 @@ MarkerBinding bind_marker_set(const MarkerSet& set, const Skeleton& skeleton,
 // Virtual markers of a pose: #markers by 3, skeleton units (M_joint · offset).
 Eigen::MatrixX3d virtual_markers(const MarkerBinding& binding, std::span<const double> frame);
 
-// For each label of a file (e.g. C3D POINT:LABELS), the index in the set, or -1.
+// For each label of a file (e.g. C3D POINT:LABELS), the index in the set, or -1. An exact match
+// first, else ignoring a "Subject:" prefix (Vicon Nexus), padding and case; each set marker is
+// matched once.
 std::vector<int> match_labels(const MarkerSet& set, const std::vector<std::string>& labels);
 
 enum class JointState : std::uint8_t {

@@ -271,6 +271,7 @@ Status Pipeline::start() {
   // The devices, through the drivers' factory.
   StageDevices::Options dopt;
   dopt.realtime = options_.realtime;
+  dopt.cameras = options_.render;  // cameras only feed the colour of the render branch
   dopt.max_frames = options_.max_frames > 0 ? static_cast<std::uint64_t>(options_.max_frames) : 0;
   impl_->devices = std::make_unique<StageDevices>(config_, dopt);
   if (Status s = impl_->devices->open(); !s) {
@@ -287,12 +288,43 @@ Status Pipeline::start() {
                                      [](int k) { return k >= 0; });
     logger->info("markers: {} of the source's {} labels are in marker set '{}' ({} markers)", found,
                  labels.size(), impl_->marker_set.name, impl_->marker_set.markers.size());
-    if (found == 0) {
+    // Which of the set's joints the source's markers can solve (a centroid needs one of its
+    // markers, a rigid fit three): a set made for another lab's labels gives a collapsed
+    // figure, so it is refused with what is missing rather than shown.
+    const auto& set = impl_->marker_set;
+    std::vector<bool> have(set.markers.size(), false);
+    for (const int k : impl_->set_index_of_id)
+      if (k >= 0) have[static_cast<std::size_t>(k)] = true;
+    int solvable = 0;
+    bool root_ok = false;
+    for (const auto& j : set.joints) {
+      int n = 0;
+      for (const auto& m : j.markers)
+        if (const int k = set.marker_index(m); k >= 0 && have[static_cast<std::size_t>(k)]) ++n;
+      const bool ok = n >= (j.fit == motion::JointFit::kRigid ? 3 : 1);
+      solvable += ok ? 1 : 0;
+      if (skeleton_.size() > 0 && j.joint == skeleton_.joint(0).name) root_ok = ok;
+    }
+    if (!root_ok || solvable * 2 < static_cast<int>(set.joints.size())) {
+      std::string missing;
+      std::size_t shown = 0, absent = 0;
+      for (std::size_t k = 0; k < set.markers.size(); ++k) {
+        if (have[k]) continue;
+        ++absent;
+        if (shown < 12) missing += (shown++ ? ", " : "") + set.markers[k].label;
+      }
+      if (absent > shown) missing += ", ...";
       impl_->devices->stop();
       impl_->devices.reset();
       return {Status::Code::kInvalidArgument,
-              "markers: none of the source's labels is in marker set '" + impl_->marker_set.name +
-                  "' (set markers.marker_set to the file's set)"};
+              "markers.marker_set: the set '" + set.name + "' solves " + std::to_string(solvable) +
+                  " of its " + std::to_string(set.joints.size()) + " joints" +
+                  (root_ok ? "" : ", not the root,") +
+                  " from this source: " + std::to_string(found) + " of its " +
+                  std::to_string(set.markers.size()) + " markers are among the source's " +
+                  std::to_string(labels.size()) + " labels (missing: " + missing +
+                  "). Write a marker set for these labels (the format: "
+                  "config/marker-sets/cmu-31.yaml) and name it in markers.marker_set"};
     }
   }
   logger->info(

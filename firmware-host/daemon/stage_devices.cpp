@@ -122,7 +122,7 @@ Status StageDevices::open() {
     markers_error_ = s.message();
     return {s.code(), "markers (" + config_.markers.backend + "): " + s.message()};
   }
-  for (std::size_t i = 0; i < config_.cameras.size(); ++i) {
+  for (std::size_t i = 0; options_.cameras && i < config_.cameras.size(); ++i) {
     const auto& cc = config_.cameras[i];
     Camera cam{cc.name, cc.backend, nullptr, {}};
     camera_ids_.push_back(cc.name);

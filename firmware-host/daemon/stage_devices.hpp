@@ -41,6 +41,7 @@ class StageDevices {
   struct Options {
     bool realtime = true;          // false: the marker source runs as fast as it is read
     std::uint64_t max_frames = 0;  // the marker source stops after this many (0: endless)
+    bool cameras = true;           // false: poses only, the cameras are not opened
   };
   explicit StageDevices(const DaemonConfig& config, Options options);
   ~StageDevices();

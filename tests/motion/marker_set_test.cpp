@@ -68,6 +68,9 @@ TEST(MarkerSet, ParsesUnitsFitsAndWeights) {
   EXPECT_EQ(set.joints[1].fit, JointFit::kCentroid);
   EXPECT_EQ(set.marker_index("E2"), 4);
   EXPECT_EQ(match_labels(set, {"E1", "X", "R1"}), (std::vector<int>{3, -1, 0}));
+  // Vicon Nexus "Subject:LABEL", fixed-width padding and case; a set marker matches once.
+  EXPECT_EQ(match_labels(set, {"Daphnee:e1", "R1  ", "Daphnee:R1", "x:E2"}),
+            (std::vector<int>{3, 0, -1, 4}));
 }
 
 TEST(MarkerSet, ErrorsNameFileLineAndKey) {
