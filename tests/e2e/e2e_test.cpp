@@ -25,14 +25,16 @@ struct StageOptions {
   int osc_port = 0;  // 0: OSC off
   int render_width = 640, render_height = 360;
   std::string extra;  // appended YAML (top-level sections not used above)
+  std::string markers = "{backend: hub-emulator, rate_hz: 120}";
+  bool cameras = true;
 };
 
 std::string stage_yaml(const StageOptions& o) {
   std::ostringstream y;
   y << "stage: {name: e2e}\n"
-    << "markers: {backend: hub-emulator, rate_hz: 120}\n"
-    << "cameras:\n";
-  for (int i = 0; i < 4; ++i)
+    << "markers: " << o.markers << "\n"
+    << "cameras:" << (o.cameras ? "\n" : " []\n");
+  for (int i = 0; o.cameras && i < 4; ++i)
     y << "  - {name: cam" << i
       << ", backend: sim, width: 640, height: 480, fps: 30, triggered: true}\n";
   y << "sync: {backend: sim, rate_hz: 30}\n"
@@ -357,6 +359,38 @@ TEST(E2E, SystemdUnitVerifies) {
   const int rc = std::system(cmd.c_str());
   EXPECT_EQ(rc, 0) << slurp(dir.path() / "out");
   EXPECT_EQ(slurp(dir.path() / "out"), "") << "warnings from systemd-analyze";
+}
+
+// Real files through the playback drivers and the marker solve (../shared/data).
+TEST(E2E, PlaysACmuBvhClipThroughTheMarkerSolve) {
+  const auto f = test::shared_data_file("bvh/cmu_02_04_jump.bvh");
+  if (!f) GTEST_SKIP() << test::skip_reason();
+  StageOptions o;
+  o.markers = "{backend: bvh-playback, file: \"" + f->string() + "\"}";
+  o.cameras = false;
+  Daemon d(o);
+  ASSERT_TRUE(d.ready()) << d.child().log();
+  ASSERT_TRUE(d.wait_poses(120)) << d.child().log();
+  const auto s = d.get_json("/api/status");
+  EXPECT_NEAR(s["marker_rate_hz"].get<double>(), 120.0, 0.01) << "the file's own Frame Time";
+  EXPECT_EQ(s["devices"][0]["backend"], "bvh-playback");
+  EXPECT_EQ(s["devices"][0]["state"], "streaming");
+  EXPECT_EQ(s["marker_set"], "cmu-31");
+}
+
+TEST(E2E, AC3dOfAnotherLabsMarkerSetIsRefusedNamingTheKey) {
+  const auto f = test::shared_data_file("c3d/Vicon.c3d");
+  if (!f) GTEST_SKIP() << test::skip_reason();
+  StageOptions o;
+  o.markers = "{backend: c3d-playback, file: \"" + f->string() + "\"}";
+  o.cameras = false;
+  Daemon d(o);
+  const auto rc = d.child().wait(30s);
+  ASSERT_TRUE(rc.has_value()) << "the daemon kept running on markers it cannot solve";
+  EXPECT_NE(*rc, 0);
+  const std::string log = d.child().log();
+  EXPECT_NE(log.find("markers.marker_set"), std::string::npos) << log;
+  EXPECT_NE(log.find("missing: "), std::string::npos) << log;
 }
 
 TEST(E2E, LiveParametersChangeWithoutRestartFromApiAndSighup) {
