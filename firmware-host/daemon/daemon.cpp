@@ -293,6 +293,7 @@ int run_daemon(const DaemonOptions& options) {
   notifier.stopping();
   const auto t0 = steady_clock::now();
   pipeline.stop();
+  const auto t1 = steady_clock::now();
   if (recorder.recording()) {
     nlohmann::json summary;
     if (Status s = recorder.stop(&summary); !s) {
@@ -300,9 +301,11 @@ int run_daemon(const DaemonOptions& options) {
       exit_code = 1;
     }
   }
+  const auto t2 = steady_clock::now();
   if (monitor) monitor->stop();
-  logger->info("stopped in {:.0f} ms",
-               duration<double, std::milli>(steady_clock::now() - t0).count());
+  const auto ms = [](auto a, auto b) { return duration<double, std::milli>(b - a).count(); };
+  logger->info("stopped in {:.0f} ms (pipeline {:.0f}, take {:.0f}, monitor {:.0f})",
+               ms(t0, steady_clock::now()), ms(t0, t1), ms(t1, t2), ms(t2, steady_clock::now()));
   return exit_code;
 }
 

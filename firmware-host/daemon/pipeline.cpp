@@ -3,6 +3,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <pthread.h>
+
 #include <algorithm>
 #include <condition_variable>
 #include <deque>
@@ -169,6 +171,9 @@ struct Pipeline::Impl {
   BoundedQueue<std::shared_ptr<ColourJob>> q_colour;
   std::map<std::string, std::unique_ptr<LatencyStats>> stage_stats;
   LatencyStats capture_to_sent{4096}, added_latency{4096}, toon_capture_to_sent{1024};
+  // From the marker packet's host receipt to the pose sent, minus L: what the daemon itself adds
+  // (added_latency also holds the device-to-host transport, from the device's capture time).
+  LatencyStats receipt_added{4096};
   std::unique_ptr<StageDevices> devices;
   double rate_hz = 120.0;
   bool z_up = false;
@@ -228,6 +233,7 @@ void Pipeline::time_stage(const std::string& name, Nanos t0, Nanos t1) {
 LatencySummary Pipeline::stage_summary(const std::string& name) const {
   if (name == "capture_to_sent") return impl_->capture_to_sent.summary();
   if (name == "added_latency") return impl_->added_latency.summary();
+  if (name == "receipt_added_latency") return impl_->receipt_added.summary();
   if (name == "toon_capture_to_sent") return impl_->toon_capture_to_sent.summary();
   return impl_->stage_stats.at(name)->summary();
 }
@@ -386,7 +392,9 @@ Status Pipeline::start() {
 void Pipeline::stop() {
   if (!running_.exchange(false)) return;
   stopping_ = true;
+  const Nanos t0 = monotonic_now_ns();
   if (impl_->devices) impl_->devices->stop();  // no callback runs after this
+  const Nanos t1 = monotonic_now_ns();
   impl_->q_ingest.close();
   impl_->q_cameras.close();
   for (auto* q : {&impl_->q_filter, &impl_->q_stretch, &impl_->q_pose}) q->close();
@@ -394,6 +402,9 @@ void Pipeline::stop() {
   impl_->q_colour.close();
   for (auto& t : threads_) t.join();
   threads_.clear();
+  log::get("pipeline")
+      ->info("stopped: devices {:.0f} ms, stages {:.0f} ms", (t1 - t0) * 1e-6,
+             (monotonic_now_ns() - t1) * 1e-6);
 }
 
 bool Pipeline::finished() const {
@@ -401,6 +412,7 @@ bool Pipeline::finished() const {
 }
 
 void Pipeline::run_solve() {
+  pthread_setname_np(pthread_self(), "ts-solve");  // top -H, gdb, /proc/PID/task
   auto logger = log::get("pipeline");
   const auto& set = impl_->marker_set;
   const auto n_markers = static_cast<Eigen::Index>(set.markers.size());
@@ -559,6 +571,7 @@ void Pipeline::run_solve() {
 }
 
 void Pipeline::run_filter() {
+  pthread_setname_np(pthread_self(), "ts-filter");  // top -H, gdb, /proc/PID/task
   const double rate = impl_->rate_hz;
   std::uint64_t version = params_->version();
   LiveParams p = params_->get();
@@ -614,6 +627,7 @@ void Pipeline::run_filter() {
 }
 
 void Pipeline::run_stretch() {
+  pthread_setname_np(pthread_self(), "ts-stretch");  // top -H, gdb, /proc/PID/task
   auto logger = log::get("pipeline");
   stretch::StretchSolver solver(skeleton_);
   const auto limbs = limb_constraints(skeleton_);
@@ -687,6 +701,7 @@ void Pipeline::run_stretch() {
 }
 
 void Pipeline::run_pose_output() {
+  pthread_setname_np(pthread_self(), "ts-pose-out");  // top -H, gdb, /proc/PID/task
   std::string json;
   json.reserve(8192);
   char buf[64];
@@ -756,6 +771,7 @@ void Pipeline::run_pose_output() {
     const Nanos t1 = monotonic_now_ns();
     impl_->capture_to_sent.add(t0 - f->stamps.capture);
     impl_->added_latency.add(t0 - f->stamps.capture - static_cast<Nanos>(f->lookahead_s * 1e9));
+    impl_->receipt_added.add(t0 - f->stamps.receipt - static_cast<Nanos>(f->lookahead_s * 1e9));
     last_output_ns_.store(t1);
     poses_out_.fetch_add(1, std::memory_order_relaxed);
     time_stage("pose_out", t0, t1);
@@ -764,6 +780,7 @@ void Pipeline::run_pose_output() {
 }
 
 void Pipeline::run_surface() {
+  pthread_setname_np(pthread_self(), "ts-surface");  // top -H, gdb, /proc/PID/task
   auto logger = log::get("pipeline");
   const auto& perf = impl_->performer;
   surface::SkinningOptions so;
@@ -871,6 +888,7 @@ void Pipeline::run_surface() {
 // skinned from the solved, unfiltered joints) is coloured from the calibrated cameras' frames;
 // rho is the running mean, smoothed by diffusion-contraction and handed to the render branch.
 void Pipeline::run_colour() {
+  pthread_setname_np(pthread_self(), "ts-colour");  // top -H, gdb, /proc/PID/task
   auto logger = log::get("colour");
   set_thread_niceness(kBestEffortNiceness);
   const auto& perf = impl_->performer;
@@ -941,6 +959,7 @@ void Pipeline::run_colour() {
 }
 
 void Pipeline::run_render() {
+  pthread_setname_np(pthread_self(), "ts-render");  // top -H, gdb, /proc/PID/task
   auto logger = log::get("render");
   set_thread_niceness(kBestEffortNiceness);  // before the EGL context: llvmpipe inherits it
   const int W = config_.render.width, H = config_.render.height;
@@ -1034,6 +1053,7 @@ void Pipeline::run_render() {
 }
 
 void Pipeline::run_toon_output() {
+  pthread_setname_np(pthread_self(), "ts-toon-out");  // top -H, gdb, /proc/PID/task
   while (true) {
     auto item = impl_->q_toon.pop(200ms);
     if (!item) {
@@ -1162,6 +1182,7 @@ nlohmann::json Pipeline::status() const {
   for (const auto& n : kStages) stages.push_back(sjson(n, impl_->stage_stats.at(n)->summary()));
   stages.push_back(sjson("capture_to_sent", impl_->capture_to_sent.summary()));
   stages.push_back(sjson("added_latency", impl_->added_latency.summary()));
+  stages.push_back(sjson("receipt_added_latency", impl_->receipt_added.summary()));
   stages.push_back(sjson("toon_capture_to_sent", impl_->toon_capture_to_sent.summary()));
   j["stages"] = stages;
   return j;
@@ -1187,6 +1208,8 @@ std::string Pipeline::metrics() const {
           impl_->capture_to_sent.summary());
   summary("toonstage_latency_seconds", "path=\"pose\",what=\"added\"",
           impl_->added_latency.summary());
+  summary("toonstage_latency_seconds", "path=\"pose\",what=\"receipt_added\"",
+          impl_->receipt_added.summary());
   summary("toonstage_latency_seconds", "path=\"toon\",what=\"capture_to_sent\"",
           impl_->toon_capture_to_sent.summary());
   m << "# HELP toonstage_filter_lookahead_seconds Cartoon filter lookahead L.\n"

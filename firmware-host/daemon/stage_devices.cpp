@@ -220,18 +220,28 @@ Status StageDevices::start(Callbacks cb) {
 
 void StageDevices::stop() {
   // Markers first (the pose path's source), then the sync line (no more triggers), cameras.
+  const auto t0 = std::chrono::steady_clock::now();
   if (markers_) {
     markers_->stop();
     markers_->close();
   }
+  const auto t1 = std::chrono::steady_clock::now();
   if (sync_) {
     sync_->stop();
     sync_->close();
   }
+  const auto t2 = std::chrono::steady_clock::now();
   for (auto& cam : cameras_) {
     if (!cam.device) continue;
     cam.device->stop();
     cam.device->close();
+  }
+  if (started_) {
+    const auto ms = [](auto a, auto b) {
+      return std::chrono::duration<double, std::milli>(b - a).count();
+    };
+    log::get("devices")->info("stopped: markers {:.0f} ms, sync {:.0f} ms, cameras {:.0f} ms",
+                              ms(t0, t1), ms(t1, t2), ms(t2, std::chrono::steady_clock::now()));
   }
   started_ = false;
 }

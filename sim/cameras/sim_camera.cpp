@@ -1,5 +1,6 @@
 #include "sim/cameras/sim_camera.hpp"
 
+#include <pthread.h>
 #include <opencv2/imgproc.hpp>
 
 #include <cmath>
@@ -130,7 +131,13 @@ void SimCamera::hardware_trigger(std::uint64_t count, stage::Nanos edge_ns) {
   if (options_.settings.trigger != drivers::CameraTrigger::kHardware) return;
   {
     std::lock_guard lock(mutex_);
-    if (triggers_.size() < 64) triggers_.emplace_back(edge_ns, count);  // bounded like a FIFO
+    // A camera still busy with earlier exposures misses an edge, as a real sensor does when
+    // triggered faster than it can read out (counted; nothing piles up to render later).
+    if (triggers_.size() < 2) {
+      triggers_.emplace_back(edge_ns, count);
+    } else {
+      health_.add_counter("missed_triggers");
+    }
   }
   cv_.notify_all();
 }
@@ -139,6 +146,7 @@ void SimCamera::run() {
   // A simulated camera stands in for a separate device: it must not take CPU from the stage's
   // real-time path (its renderer's threads inherit this).
   set_thread_niceness(kBestEffortNiceness);
+  pthread_setname_np(pthread_self(), ("sim-" + options_.id).substr(0, 15).c_str());
   source_ = options_.source(options_.settings);
   if (!source_) {
     logger()->error("{}: frame source failed to start", options_.id);
@@ -183,6 +191,7 @@ void SimCamera::run() {
       }
     }
     for (const auto& [when, trig] : todo) {
+      if (stop_requested()) break;  // stop() waits for one frame at most
       const std::uint64_t seq = sequence_++;
       if (options_.drop.count(seq) || (options_.drop_prob > 0 && uni(rng_) < options_.drop_prob)) {
         ++dropped_;
@@ -221,6 +230,11 @@ void SimCamera::run() {
     }
   }
   source_.reset();  // on the thread that made it
+}
+
+bool SimCamera::stop_requested() {
+  std::lock_guard lock(mutex_);
+  return stop_;
 }
 
 void SimCamera::stop() {

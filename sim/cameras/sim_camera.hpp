@@ -78,6 +78,7 @@ class SimCamera final : public drivers::CameraDevice {
   std::mutex mutex_;
   std::condition_variable cv_;
   bool stop_ = false;
+  bool stop_requested();
   bool opened_ = false;
   std::deque<std::pair<stage::Nanos, std::optional<std::uint64_t>>> triggers_;
   std::uint64_t sequence_ = 0;

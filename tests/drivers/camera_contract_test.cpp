@@ -171,16 +171,26 @@ TEST(SimCamera, HardwareTriggerExposesOneFramePerEdge) {
   Frames frames;
   ASSERT_TRUE(cam.start(frames.callback()));
   const stage::Nanos t0 = stage::monotonic_now_ns();
-  for (std::uint64_t c = 0; c < 5; ++c)
+  for (std::uint64_t c = 0; c < 5; ++c) {
     cam.hardware_trigger(c, t0 + static_cast<stage::Nanos>(c) * 1000);
-  ASSERT_TRUE(wait_for([&] { return frames.size() == 5; }));
+    ASSERT_TRUE(wait_for([&] { return frames.size() == c + 1; }));
+  }
   std::this_thread::sleep_for(50ms);
-  cam.stop();
   ASSERT_EQ(frames.size(), 5u) << "free-running frames in hardware-trigger mode";
   for (std::uint64_t c = 0; c < 5; ++c) {
     EXPECT_EQ(frames.got[c]->trigger_count, c);
     EXPECT_EQ(frames.got[c]->device_time_ns, t0 + static_cast<stage::Nanos>(c) * 1000);
   }
+  // Edges faster than the camera exposes: at most two wait, the rest are missed and counted
+  // (nothing piles up to be rendered after the fact).
+  for (std::uint64_t c = 5; c < 25; ++c) cam.hardware_trigger(c, t0);
+  std::this_thread::sleep_for(200ms);
+  cam.stop();
+  const auto h = cam.health();
+  const std::uint64_t missed =
+      h.counters.count("missed_triggers") ? h.counters.at("missed_triggers") : 0;
+  EXPECT_EQ(frames.size() - 5 + missed, 20u);
+  EXPECT_GT(missed, 0u);
   EXPECT_EQ(cam.software_trigger().code(), Status::Code::kInvalidArgument);
 }
 
