@@ -824,15 +824,20 @@ void Pipeline::run_surface() {
   Eigen::MatrixXd V, V_out;
   std::deque<RenderPtr> pending;  // frames inside the cage filter's window
   std::int64_t pushed = 0;
-  auto hand_on = [&](RenderPtr job) {
-    // One frame per monitor period, and only when the renderer is idle: a slow render lowers the
-    // toon frame rate (reported) instead of queueing frames to drop later.
-    if (job->stamps.capture < next_render) return;
+  // One frame per monitor period, and only when the renderer is idle: a slow render lowers the
+  // toon frame rate (reported) instead of queueing frames to drop later. Only the frame taken is
+  // copied into a render job.
+  auto takes = [&](const RenderJob& job) {
+    if (job.stamps.capture < next_render) return false;
     if (impl_->q_render.counters().depth > 0) {
       impl_->render_deferred.fetch_add(1, std::memory_order_relaxed);
-      return;
+      return false;
     }
+    return true;
+  };
+  auto hand_on = [&](RenderPtr job, const Eigen::MatrixXd& skinned) {
     next_render = std::max(next_render + render_period, job->stamps.capture - render_period);
+    job->mesh.V = skinned;
     job->mesh.F = perf.mesh.F;
     {
       std::lock_guard lock(impl_->rho_mutex);
@@ -848,14 +853,18 @@ void Pipeline::run_surface() {
     }
     RenderPtr job = std::move(*item);
     const Nanos t0 = monotonic_now_ns();
-    impl_->retarget->map(job->stretched, job->root_rotation, mapped);
-    skinner.pose_from_positions(job->root_rotation, mapped);
-    if (!cage_filter) {
-      skinner.skin(job->mesh.V);
-      hand_on(std::move(job));
+    if (!cage_filter) {  // only the frames the renderer takes need a surface
+      if (takes(*job)) {
+        impl_->retarget->map(job->stretched, job->root_rotation, mapped);
+        skinner.pose_from_positions(job->root_rotation, mapped);
+        skinner.skin(V);
+        hand_on(std::move(job), V);
+      }
       time_stage("surface", t0, monotonic_now_ns());
       continue;
     }
+    impl_->retarget->map(job->stretched, job->root_rotation, mapped);
+    skinner.pose_from_positions(job->root_rotation, mapped);
     if (params_->version() != version) {  // a frame boundary
       version = params_->version();
       surface::CageFilterParams cp = cage_filter->params();
@@ -873,9 +882,11 @@ void Pipeline::run_surface() {
       if (!pending.empty()) {
         RenderPtr done = std::move(pending.front());
         pending.pop_front();
-        done->mesh.V = V_out;
-        done->lookahead_s += static_cast<double>(cage_filter->lookahead_frames()) / impl_->rate_hz;
-        hand_on(std::move(done));
+        if (takes(*done)) {
+          done->lookahead_s +=
+              static_cast<double>(cage_filter->lookahead_frames()) / impl_->rate_hz;
+          hand_on(std::move(done), V_out);
+        }
       }
     }
     time_stage("surface", t0, monotonic_now_ns());
