@@ -257,14 +257,24 @@ Status Pipeline::start() {
     return {Status::Code::kInvalidArgument, std::string("marker set: ") + e.what()};
   }
   // The template character: the procedural performer (skinning, colour and render).
-  try {
-    impl_->performer = sim::make_performer(sim::PerformerOptions{});
+  if (options_.render) {
+    try {
+      impl_->performer = sim::make_performer(sim::PerformerOptions{});
+    } catch (const std::exception& e) {
+      return {Status::Code::kInternal, std::string("template character: ") + e.what()};
+    }
     std::vector<std::string> solved;
     for (const auto& j : skeleton_.joints()) solved.push_back(j.name);
-    impl_->retarget =
-        std::make_unique<surface::PositionRetarget>(impl_->performer.skeleton, solved);
-  } catch (const std::exception& e) {
-    return {Status::Code::kInternal, std::string("template character: ") + e.what()};
+    try {
+      impl_->retarget =
+          std::make_unique<surface::PositionRetarget>(impl_->performer.skeleton, solved);
+    } catch (const std::invalid_argument& e) {
+      // A marker set of another skeleton still gives poses (SSE, OSC, takes); only the toon
+      // figure needs the template's joint names.
+      logger->warn("no toon figure: marker set '{}' names none of the template's (CMU) joints",
+                   impl_->marker_set.name);
+      options_.render = false;
+    }
   }
   impl_->take_skeleton = motion::stretchable_skeleton(skeleton_);
   impl_->names.clear();
