@@ -64,9 +64,8 @@ if [ "${TOONSTAGE_TSAN:-0}" = 1 ]; then
   # A report is a bug until a comment in tests/tsan.supp says why it is not (only uninstrumented
   # libraries are listed there). latency.smoke is a timing benchmark whose tools are not built
   # here. TSAN_OPTIONS reaches the toonstaged the e2e tests start.
-  # OMP_NUM_THREADS=1: CHOLMOD's OpenMP regions run in libgomp, which is not instrumented (its
-  # threads' memsets on CHOLMOD workspace show as races TSan cannot see synchronised).
-  OMP_NUM_THREADS=1 \
+  # TOONSTAGE_E2E_NO_TIMING: the e2e tests look for races here, not for real-time figures.
+  TOONSTAGE_E2E_NO_TIMING=1 \
   TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$PWD/tests/tsan.supp" \
     ctest --test-dir build/tsan -L 'unit|sim|network' -E '_NOT_BUILT|^latency[.]smoke$' \
           --output-on-failure -j "$jobs" --timeout 900

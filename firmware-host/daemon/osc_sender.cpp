@@ -17,7 +17,7 @@ OscSender::OscSender() : impl_(std::make_unique<Impl>()) {}
 OscSender::~OscSender() = default;
 
 bool OscSender::is_open() const {
-  return impl_->address != nullptr;
+  return open_.load(std::memory_order_acquire);
 }
 
 Status OscSender::open(const std::string& host, int port, const std::string& prefix,
@@ -25,7 +25,10 @@ Status OscSender::open(const std::string& host, int port, const std::string& pre
   const std::string port_text = std::to_string(port);
   lo_address a = lo_address_new_with_proto(LO_UDP, host.c_str(), port_text.c_str());
   if (!a) return {Status::Code::kInvalidArgument, "OSC: cannot resolve " + host + ":" + port_text};
-  if (impl_->address) lo_address_free(impl_->address);
+  if (open_.load(std::memory_order_acquire)) {
+    lo_address_free(a);
+    return {Status::Code::kBusy, "OSC: already open"};
+  }
   impl_->address = a;
   impl_->frame_path = prefix + "/frame";
   impl_->stamps_path = prefix + "/stamps";
@@ -35,11 +38,12 @@ Status OscSender::open(const std::string& host, int port, const std::string& pre
     impl_->position_paths.push_back(prefix + "/joint/" + n + "/position");
     impl_->rotation_paths.push_back(prefix + "/joint/" + n + "/rotation");
   }
+  open_.store(true, std::memory_order_release);
   return Status::ok();
 }
 
 bool OscSender::send(const OscPose& pose) {
-  if (!impl_->address || !pose.positions) return false;
+  if (!open_.load(std::memory_order_acquire) || !pose.positions) return false;
   lo_bundle b = lo_bundle_new(LO_TT_IMMEDIATE);
   if (!b) {
     ++errors_;

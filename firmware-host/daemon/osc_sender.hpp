@@ -8,6 +8,7 @@
 // UDP send never blocks the pipeline for long (a full socket buffer drops the datagram; counted).
 #include <Eigen/Core>
 
+#include <atomic>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -30,20 +31,22 @@ class OscSender {
  public:
   OscSender();
   ~OscSender();
-  // Opens the UDP destination; joint names fix the addresses (built once, not per frame).
+  // Opens the UDP destination; joint names fix the addresses (built once, not per frame). Once
+  // only; it may run while another thread already calls send() (which sends nothing until the
+  // destination is complete).
   Status open(const std::string& host, int port, const std::string& prefix,
               const std::vector<std::string>& joint_names);
   bool is_open() const;
   // Sends one bundle; false when the send failed (counted in errors()).
   bool send(const OscPose& pose);
-  std::uint64_t sent() const { return sent_; }
-  std::uint64_t errors() const { return errors_; }
+  std::uint64_t sent() const { return sent_.load(std::memory_order_relaxed); }
+  std::uint64_t errors() const { return errors_.load(std::memory_order_relaxed); }
 
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
-  std::uint64_t sent_ = 0;
-  std::uint64_t errors_ = 0;
+  std::atomic<bool> open_{false};  // published after the destination and paths are built
+  std::atomic<std::uint64_t> sent_{0}, errors_{0};
 };
 
 }  // namespace toonstage::host

@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include <cstdlib>
 #include <regex>
 
 #include "core/motion/bvh.hpp"
@@ -20,6 +21,14 @@ using namespace std::chrono_literals;
 namespace fs = std::filesystem;
 
 namespace {
+
+// The real-time checks (rates, zero drops, stop time) hold for the release build on this
+// machine. Under ThreadSanitizer (5-15x slower) the same tests still look for races but skip
+// them: scripts/test.sh sets TOONSTAGE_E2E_NO_TIMING=1 in its TSan step.
+bool timing_checked() {
+  static const bool on = std::getenv("TOONSTAGE_E2E_NO_TIMING") == nullptr;
+  return on;
+}
 
 struct StageOptions {
   int osc_port = 0;  // 0: OSC off
@@ -220,7 +229,9 @@ TEST(E2E, OscdumpReceivesPoseBundlesAtTheStageRate) {
   const std::size_t n1 = count_frames();
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const double rate = static_cast<double>(n1 - n0) / secs;
-  EXPECT_NEAR(rate, 120.0, 15.0) << "bundles/s seen by oscdump";
+  if (timing_checked()) {
+    EXPECT_NEAR(rate, 120.0, 15.0) << "bundles/s seen by oscdump";
+  }
   const std::string s = slurp(dir.path() / "dump.txt");
   EXPECT_NE(s.find("/toonstage/joint/Hips/position fff"), std::string::npos);
   // Orientation is solved for the root (a rigid fit of its markers); other joints are positions.
@@ -246,7 +257,9 @@ TEST(E2E, TakeStoppedBySigtermIsAValidBvh) {
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   ASSERT_TRUE(rc.has_value()) << "still running after SIGTERM";
   EXPECT_EQ(*rc, 0) << d.child().log();
-  EXPECT_LT(stop_s, 2.0) << "SIGTERM must stop within 2 s";
+  if (timing_checked()) {
+    EXPECT_LT(stop_s, 2.0) << "SIGTERM must stop within 2 s";
+  }
   const fs::path take = d.state() / "takes" / "five";
   const auto clip = motion::read_bvh(take / "take.bvh");
   const auto meta = nlohmann::json::parse(slurp(take / "take.json"));
@@ -299,6 +312,7 @@ TEST(E2E, NominalStageRunsWithZeroDrops) {
   ASSERT_TRUE(d.wait_poses(120 * 4)) << d.child().log();
   const auto s = d.get_json("/api/status");
   ASSERT_TRUE(s.is_object());
+  if (!timing_checked()) GTEST_SKIP() << "real-time checks off (TOONSTAGE_E2E_NO_TIMING)";
   EXPECT_EQ(s["drops"].get<int>(), 0) << s["queues"].dump();
   for (const auto& dev : s["devices"]) EXPECT_EQ(dev["drops"].get<int>(), 0) << dev.dump();
   EXPECT_GT(s["toon_frames_out"].get<int>(), 60);
@@ -420,5 +434,7 @@ TEST(E2E, LiveParametersChangeWithoutRestartFromApiAndSighup) {
   EXPECT_DOUBLE_EQ(sigma, 0.08);
   const auto s = d.get_json("/api/status");
   EXPECT_EQ(s["state"], "running");
-  EXPECT_EQ(s["drops"].get<int>(), 0);
+  if (timing_checked()) {
+    EXPECT_EQ(s["drops"].get<int>(), 0);
+  }
 }
