@@ -404,7 +404,7 @@ TriMesh read_ply(const std::filesystem::path& path, const MeshReadOptions& optio
       else
         header_fail("unknown format '" + std::string(tok[1]) + "'");
     } else if (tok[0] == "element") {
-      long long count;
+      long long count = 0;  // header_fail throws; clang cannot see it
       if (tok.size() != 3 || !parse_long(tok[2], count) || count < 0)
         header_fail("bad element line");
       if (count > options.max_elements)
