@@ -1273,26 +1273,21 @@ std::string Pipeline::metrics() const {
        "# TYPE toonstage_toon_frames_total counter\ntoonstage_toon_frames_total "
     << toon_out_.load() << "\n";
   const auto devs = impl_->devices ? impl_->devices->counts() : std::vector<StageDevices::Counts>{};
-  m << "# HELP toonstage_device_fps Measured device frame rate.\n# TYPE toonstage_device_fps "
-       "gauge\n";
-  for (const auto& d : devs)
-    m << "toonstage_device_fps{device=\"" << d.name << "\"} " << d.fps << "\n";
-  m << "# HELP toonstage_device_frames_total Frames a device delivered.\n"
-       "# TYPE toonstage_device_frames_total counter\n";
-  for (const auto& d : devs)
-    m << "toonstage_device_frames_total{device=\"" << d.name << "\"} " << d.frames << "\n";
-  m << "# HELP toonstage_device_drops_total Frames a device produced that never arrived.\n"
-       "# TYPE toonstage_device_drops_total counter\n";
-  for (const auto& d : devs)
-    m << "toonstage_device_drops_total{device=\"" << d.name << "\"} " << d.drops << "\n";
-  m << "# HELP toonstage_device_errors_total Integrity, protocol and I/O errors of a device.\n"
-       "# TYPE toonstage_device_errors_total counter\n";
-  for (const auto& d : devs)
-    m << "toonstage_device_errors_total{device=\"" << d.name << "\"} " << d.errors << "\n";
-  m << "# HELP toonstage_device_reconnects_total Times a device was found again after a loss.\n"
-       "# TYPE toonstage_device_reconnects_total counter\n";
-  for (const auto& d : devs)
-    m << "toonstage_device_reconnects_total{device=\"" << d.name << "\"} " << d.reconnects << "\n";
+  // One family per device counter, a sample per device.
+  const auto device_metric = [&](const char* name, const char* type, const char* help, auto field) {
+    m << "# HELP " << name << " " << help << "\n# TYPE " << name << " " << type << "\n";
+    for (const auto& d : devs) m << name << "{device=\"" << d.name << "\"} " << d.*field << "\n";
+  };
+  device_metric("toonstage_device_fps", "gauge", "Measured device frame rate.",
+                &StageDevices::Counts::fps);
+  device_metric("toonstage_device_frames_total", "counter", "Frames a device delivered.",
+                &StageDevices::Counts::frames);
+  device_metric("toonstage_device_drops_total", "counter",
+                "Frames a device produced that never arrived.", &StageDevices::Counts::drops);
+  device_metric("toonstage_device_errors_total", "counter",
+                "Integrity, protocol and I/O errors of a device.", &StageDevices::Counts::errors);
+  device_metric("toonstage_device_reconnects_total", "counter",
+                "Times a device was found again after a loss.", &StageDevices::Counts::reconnects);
   return m.str();
 }
 
