@@ -5,6 +5,7 @@
 #include <mutex>
 
 #include "core/common/log.hpp"
+#include "core/common/thread_priority.hpp"
 #include "core/stage/frames.hpp"
 #include "firmware-host/daemon/auth.hpp"
 
@@ -256,6 +257,10 @@ Status MonitorServer::start() {
     res.set_chunked_content_provider(
         "text/event-stream",
         [impl, sub, first, idle](std::size_t, httplib::DataSink& sink) {
+          // Each pose wakes this worker: it asks for a short slice (thread_priority.hpp) so
+          // the write does not wait for a busy core's slice to end. The pool's worker keeps it.
+          static thread_local const bool short_slice = request_thread_slice(kLatencyCriticalSlice);
+          (void)short_slice;
           if (!first->empty()) {
             const bool ok = sink.write(first->data(), first->size());
             first->clear();

@@ -69,6 +69,9 @@ struct PipelineFrame {
   std::vector<double> take_channels;  // BVH channels of the stretchable take skeleton
   Eigen::Matrix3d root_rotation = Eigen::Matrix3d::Identity();  // rigid fit of the root
   double lookahead_s = 0;
+  // Host receipt of the marker frame whose arrival let the filter emit this one (frame n+L);
+  // 0 at the end of a stream, where the filter drains without one.
+  Nanos released_by_receipt = 0;
 };
 
 // What the render branch needs of a frame (a copy, so the pose path never waits for it).
@@ -140,6 +143,64 @@ std::vector<LimbConstraint> limb_constraints(const motion::Skeleton& s) {
   return out;
 }
 
+// The squash-and-stretch step (paper §3.2) of one filtered frame: the skeletal Laplacian solve
+// with the limb-end constraints, refreshed from the live parameters at a frame boundary.
+class PoseStretch {
+ public:
+  PoseStretch(const motion::Skeleton& skeleton, const motion::Skeleton& take_skeleton,
+              const ParamsStore& params)
+      : skeleton_(skeleton),
+        take_skeleton_(take_skeleton),
+        params_(params),
+        solver_(skeleton),
+        limbs_(limb_constraints(skeleton)) {}
+
+  // Fills f.stretched, f.rotations and f.take_channels from f.filtered.
+  void apply(PipelineFrame& f) {
+    if (params_.version() != version_) {
+      version_ = params_.version();
+      p_ = params_.get();
+      stretch::ConstraintSet set;
+      const double w = p_.constraint_gain / p_.laplacian_gain;
+      if (w > 0) {
+        for (const auto& l : limbs_) {
+          set.joints.push_back(l.end);
+          set.weights.push_back(w);
+        }
+      }
+      if (auto st = solver_.set_constraints(set); !st.ok())
+        log::get("pipeline")->error("stretch constraints: {}", st.message);
+    }
+    filtered_pos_ = motion::joint_positions(skeleton_, f.filtered);
+    targets_.resize(static_cast<Eigen::Index>(solver_.constraints().joints.size()), 3);
+    for (Eigen::Index k = 0; k < targets_.rows(); ++k) {
+      const auto& l = limbs_[static_cast<std::size_t>(k)];
+      targets_.row(k) = filtered_pos_.row(l.anchor) +
+                        p_.stretch * (filtered_pos_.row(l.end) - filtered_pos_.row(l.anchor));
+    }
+    if (auto st = solver_.solve(filtered_pos_, targets_, f.stretched); !st.ok()) {
+      f.stretched = filtered_pos_;  // never stop the stream on one bad frame
+    }
+    // Orientation is known for the root only (the rigid fit of its markers): the OSC rotation
+    // of the other joints is left out rather than made up.
+    const Eigen::Quaterniond q(f.root_rotation);
+    f.rotations.resize(1, 4);
+    f.rotations.row(0) << q.w(), q.x(), q.y(), q.z();
+    f.take_channels.resize(static_cast<std::size_t>(take_skeleton_.channel_count()));
+    motion::stretched_frame(skeleton_, f.filtered, take_skeleton_, f.stretched, f.take_channels);
+  }
+
+ private:
+  const motion::Skeleton& skeleton_;
+  const motion::Skeleton& take_skeleton_;
+  const ParamsStore& params_;
+  stretch::StretchSolver solver_;
+  std::vector<LimbConstraint> limbs_;
+  std::uint64_t version_ = ~0ull;
+  LiveParams p_;
+  Eigen::MatrixX3d targets_, filtered_pos_;
+};
+
 // Harness and end-of-stream only: waits for room instead of dropping (the live path never
 // waits, it drops the oldest and counts).
 template <typename Q, typename T>
@@ -155,9 +216,6 @@ struct Pipeline::Impl {
   Impl(std::size_t depth, std::size_t cameras)
       : q_ingest(depth * 16),
         q_cameras(4 * cameras + 4),  // a few trigger edges' worth of every camera
-        q_filter(depth),
-        q_stretch(depth),
-        q_pose(depth),
         q_surface(depth),
         q_render(2),
         q_toon(depth),
@@ -166,9 +224,9 @@ struct Pipeline::Impl {
   // Camera frames (large: an image each), for the colour branch only: a short queue, so what a
   // busy moment leaves behind is a few images, not hundreds of megabytes.
   BoundedQueue<std::shared_ptr<const stage::CameraFrame>> q_cameras;
-  BoundedQueue<FramePtr> q_filter, q_stretch, q_pose;
   BoundedQueue<RenderPtr> q_surface, q_render, q_toon;
   BoundedQueue<std::shared_ptr<ColourJob>> q_colour;
+  std::string pose_json;  // the SSE pose message being built (pose thread only)
   std::map<std::string, std::unique_ptr<LatencyStats>> stage_stats;
   LatencyStats capture_to_sent{4096}, added_latency{4096}, toon_capture_to_sent{1024};
   // From the marker packet's host receipt to the pose sent, minus L: what the daemon itself adds
@@ -350,7 +408,6 @@ Status Pipeline::start() {
       impl_->devices->camera_ids().size());
 
   stopping_ = false;
-  source_done_ = false;
   running_ = true;
   impl_->finished_threads = 0;
   if (options_.render) {
@@ -358,10 +415,7 @@ Status Pipeline::start() {
     std::unique_lock lock(impl_->ready_mutex);
     impl_->ready_cv.wait_for(lock, 20s, [&] { return impl_->render_ready; });
   }
-  threads_.emplace_back([this] { run_solve(); });
-  threads_.emplace_back([this] { run_filter(); });
-  threads_.emplace_back([this] { run_stretch(); });
-  threads_.emplace_back([this] { run_pose_output(); });
+  threads_.emplace_back([this] { run_pose(); });
   if (options_.render) {
     threads_.emplace_back([this] { run_surface(); });
     threads_.emplace_back([this] { run_colour(); });
@@ -407,7 +461,6 @@ void Pipeline::stop() {
   const Nanos t1 = monotonic_now_ns();
   impl_->q_ingest.close();
   impl_->q_cameras.close();
-  for (auto* q : {&impl_->q_filter, &impl_->q_stretch, &impl_->q_pose}) q->close();
   for (auto* q : {&impl_->q_surface, &impl_->q_render, &impl_->q_toon}) q->close();
   impl_->q_colour.close();
   for (auto& t : threads_) t.join();
@@ -421,8 +474,13 @@ bool Pipeline::finished() const {
   return impl_->thread_count > 0 && impl_->finished_threads.load() >= impl_->thread_count;
 }
 
-void Pipeline::run_solve() {
-  pthread_setname_np(pthread_self(), "ts-solve");  // top -H, gdb, /proc/PID/task
+// The pose path on one thread: synchronise, solve, filter, stretch and send. Together they take
+// tens of microseconds a frame; a thread hand-off between them cost up to ~2 ms at p99 on a busy
+// 2-core VM (a woken thread waits for a core), which is most of the latency the daemon adds
+// (docs/performance.md, Latency). The costly stages keep their own threads and queues.
+void Pipeline::run_pose() {
+  pthread_setname_np(pthread_self(), "ts-pose");  // top -H, gdb, /proc/PID/task
+  request_thread_slice(kLatencyCriticalSlice);
   auto logger = log::get("pipeline");
   const auto& set = impl_->marker_set;
   const auto n_markers = static_cast<Eigen::Index>(set.markers.size());
@@ -458,6 +516,67 @@ void Pipeline::run_solve() {
   Nanos last_marker = 0;
   bool logged_unsolved = false;
   std::uint64_t restarts = 0;
+
+  // Stretch and send one frame the filter emitted, then hand it to the surface branch, which skins
+  // every frame (the cage filter needs the whole trajectory) and gives the renderer one per
+  // monitor period.
+  PoseStretch stretch(skeleton_, impl_->take_skeleton, *params_);
+  auto stretch_and_send = [&](FramePtr f) {
+    const Nanos t0 = monotonic_now_ns();
+    stretch.apply(*f);
+    const Nanos t1 = monotonic_now_ns();
+    f->stamps.solved = t1;
+    time_stage("stretch", t0, t1);
+    send_pose(*f);
+    // After the pose is out: waking the surface thread can cost this one its core.
+    if (options_.render) {
+      auto job = std::make_shared<RenderJob>();
+      job->index = f->index;
+      job->stamps = f->stamps;
+      job->stretched = std::move(f->stretched);
+      job->root_rotation = f->root_rotation;
+      job->lookahead_s = f->lookahead_s;
+      impl_->q_surface.push(std::move(job));
+    }
+  };
+
+  // The rolling-window cartoon filter: frame n comes out when n+L is in.
+  const double rate = impl_->rate_hz;
+  std::uint64_t filter_version = params_->version();
+  filter::StreamingMotionFilter filt(skeleton_, rate, filter_params(params_->get()));
+  std::deque<FramePtr> pending;  // frames pushed into the filter, not yet emitted
+  std::int64_t pushed = 0;
+  std::vector<double> filtered(static_cast<std::size_t>(skeleton_.channel_count()));
+  auto emit = [&](std::int64_t out_index, Nanos released_by_receipt) {
+    // Frames the filter skipped (a shorter L after a parameter change) leave the window.
+    while (!pending.empty() && pushed - static_cast<std::int64_t>(pending.size()) < out_index) {
+      pending.pop_front();
+      impl_->filter_skipped.fetch_add(1, std::memory_order_relaxed);
+    }
+    if (pending.empty()) return;
+    FramePtr f = std::move(pending.front());
+    pending.pop_front();
+    f->filtered = filtered;
+    f->stamps.filtered = monotonic_now_ns();
+    f->released_by_receipt = released_by_receipt;
+    f->lookahead_s = static_cast<double>(filt.lookahead_frames()) / rate;
+    lookahead_s_.store(f->lookahead_s);
+    stretch_and_send(std::move(f));
+  };
+  auto filter_frame = [&](FramePtr f) {
+    const Nanos t0 = monotonic_now_ns();
+    if (params_->version() != filter_version) {  // a frame boundary: new parameters start here
+      filter_version = params_->version();
+      filt.set_params(filter_params(params_->get()));
+    }
+    std::span<const double> in(f->channels);
+    const Nanos receipt = f->stamps.receipt;
+    pending.push_back(std::move(f));
+    ++pushed;
+    const bool out = filt.push(in, filtered);
+    time_stage("filter", t0, monotonic_now_ns());
+    if (out) emit(filt.output_frame(), receipt);
+  };
 
   auto solve_frame = [&](const stage::StageFrame& sf, Nanos now) {
     const Nanos t0 = monotonic_now_ns();
@@ -509,32 +628,31 @@ void Pipeline::run_solve() {
       recent.emplace_back(mf.sequence, std::make_pair(sol.positions, f->root_rotation));
       while (recent.size() > 512) recent.pop_front();
     }
-    if (!options_.realtime || source_done_) {
-      push_waiting(impl_->q_filter, std::move(f), stopping_);
-    } else {
-      impl_->q_filter.push(std::move(f));
-    }
     time_stage("solve", t0, monotonic_now_ns());
+    filter_frame(std::move(f));
   };
 
   while (!stopping_) {
     auto item = impl_->q_ingest.pop(20ms);
     const Nanos now = monotonic_now_ns();
-    if (item) {
-      if (item->markers) {
-        ++frames_in;
-        last_marker = now;
-        pose_sync.push_markers(item->markers);
-        if (colour) colour_sync.push_markers(item->markers);
-      } else if (item->sync) {
-        if (colour) colour_sync.push_sync(*item->sync);
-      }
-    } else if (impl_->q_ingest.closed()) {
+    // The pose first: the colour branch's bookkeeping waits until this frame's pose is out.
+    if (item && item->markers) {
+      ++frames_in;
+      last_marker = now;
+      pose_sync.push_markers(item->markers);
+    } else if (!item && impl_->q_ingest.closed()) {
       break;
+    }
+    for (const auto& sf : pose_sync.poll(now)) solve_frame(sf, monotonic_now_ns());
+    if (item && colour) {
+      if (item->markers) {
+        colour_sync.push_markers(item->markers);
+      } else if (item->sync) {
+        colour_sync.push_sync(*item->sync);
+      }
     }
     while (auto cam = impl_->q_cameras.try_pop())
       if (colour) colour_sync.push_camera(*cam);
-    for (const auto& sf : pose_sync.poll(now)) solve_frame(sf, now);
     if (pose_sync.stats().marker_restarts != restarts) {
       // The source's frame counter started over (a replug): the solver's gap state and the
       // poses kept by sequence belong to the old stream.
@@ -574,219 +692,82 @@ void Pipeline::run_solve() {
     }
   }
   for (const auto& sf : pose_sync.flush(monotonic_now_ns())) solve_frame(sf, monotonic_now_ns());
-  source_done_ = true;
-  impl_->q_filter.close();
+  // End of stream (harness): the last L frames come out with the reflected boundary.
+  if (!stopping_)
+    while (filt.drain(filtered)) emit(filt.output_frame(), 0);
+  impl_->q_surface.close();
   impl_->q_colour.close();
   impl_->finished_threads.fetch_add(1);
 }
 
-void Pipeline::run_filter() {
-  pthread_setname_np(pthread_self(), "ts-filter");  // top -H, gdb, /proc/PID/task
-  const double rate = impl_->rate_hz;
-  std::uint64_t version = params_->version();
-  LiveParams p = params_->get();
-  filter::StreamingMotionFilter filt(skeleton_, rate, filter_params(p));
-  std::deque<FramePtr> pending;  // frames pushed into the filter, not yet emitted
-  std::int64_t pushed = 0;
-  std::vector<double> out(static_cast<std::size_t>(skeleton_.channel_count()));
-  bool draining = false;
-  auto emit = [&](std::int64_t out_index, Nanos now) {
-    // Frames the filter skipped (a shorter L after a parameter change) leave the window.
-    while (!pending.empty() && pushed - static_cast<std::int64_t>(pending.size()) < out_index) {
-      pending.pop_front();
-      impl_->filter_skipped.fetch_add(1, std::memory_order_relaxed);
-    }
-    if (pending.empty()) return;
-    FramePtr f = std::move(pending.front());
-    pending.pop_front();
-    f->filtered = out;
-    f->stamps.filtered = now;
-    f->lookahead_s = static_cast<double>(filt.lookahead_frames()) / rate;
-    lookahead_s_.store(f->lookahead_s);
-    if (draining || !options_.realtime) {
-      push_waiting(impl_->q_stretch, std::move(f), stopping_);
-    } else {
-      impl_->q_stretch.push(std::move(f));
-    }
-  };
-  while (true) {
-    auto f = impl_->q_filter.pop(200ms);
-    if (!f) {
-      if (impl_->q_filter.closed()) break;
-      continue;
-    }
-    const Nanos t0 = monotonic_now_ns();
-    if (params_->version() != version) {  // a frame boundary: the new parameters start here
-      version = params_->version();
-      p = params_->get();
-      filt.set_params(filter_params(p));
-    }
-    std::span<const double> in((*f)->channels);
-    pending.push_back(std::move(*f));
-    ++pushed;
-    if (filt.push(in, out)) emit(filt.output_frame(), monotonic_now_ns());
-    time_stage("filter", t0, monotonic_now_ns());
-  }
-  // End of stream (harness): the last L frames come out with the reflected boundary.
-  if (!stopping_) {
-    draining = true;
-    while (filt.drain(out)) emit(filt.output_frame(), monotonic_now_ns());
-  }
-  impl_->q_stretch.close();
-  impl_->finished_threads.fetch_add(1);
-}
-
-void Pipeline::run_stretch() {
-  pthread_setname_np(pthread_self(), "ts-stretch");  // top -H, gdb, /proc/PID/task
-  auto logger = log::get("pipeline");
-  stretch::StretchSolver solver(skeleton_);
-  const auto limbs = limb_constraints(skeleton_);
-  std::uint64_t version = ~0ull;
-  LiveParams p;
-  Eigen::MatrixX3d targets, filtered_pos;
-  while (true) {
-    auto item = impl_->q_stretch.pop(200ms);
-    if (!item) {
-      if (impl_->q_stretch.closed()) break;
-      continue;
-    }
-    FramePtr f = std::move(*item);
-    const Nanos t0 = monotonic_now_ns();
-    if (params_->version() != version) {
-      version = params_->version();
-      p = params_->get();
-      stretch::ConstraintSet set;
-      const double w = p.constraint_gain / p.laplacian_gain;
-      if (w > 0) {
-        for (const auto& l : limbs) {
-          set.joints.push_back(l.end);
-          set.weights.push_back(w);
-        }
-      }
-      if (auto s = solver.set_constraints(set); !s.ok()) {
-        logger->error("stretch constraints: {}", s.message);
-      }
-    }
-    filtered_pos = motion::joint_positions(skeleton_, f->filtered);
-    targets.resize(static_cast<Eigen::Index>(solver.constraints().joints.size()), 3);
-    for (Eigen::Index k = 0; k < targets.rows(); ++k) {
-      const auto& l = limbs[static_cast<std::size_t>(k)];
-      targets.row(k) = filtered_pos.row(l.anchor) +
-                       p.stretch * (filtered_pos.row(l.end) - filtered_pos.row(l.anchor));
-    }
-    if (auto s = solver.solve(filtered_pos, targets, f->stretched); !s.ok()) {
-      f->stretched = filtered_pos;  // never stop the stream on one bad frame
-    }
-    // Orientation is known for the root only (the rigid fit of its markers): the OSC rotation
-    // of the other joints is left out rather than made up.
-    const Eigen::Quaterniond q(f->root_rotation);
-    f->rotations.resize(1, 4);
-    f->rotations.row(0) << q.w(), q.x(), q.y(), q.z();
-    f->take_channels.resize(static_cast<std::size_t>(impl_->take_skeleton.channel_count()));
-    motion::stretched_frame(skeleton_, f->filtered, impl_->take_skeleton, f->stretched,
-                            f->take_channels);
-    const Nanos t1 = monotonic_now_ns();
-    f->stamps.solved = t1;
-    // The surface branch skins every frame (the cage filter needs the whole trajectory); it
-    // hands the renderer one per monitor period.
-    if (options_.render) {
-      auto job = std::make_shared<RenderJob>();
-      job->index = f->index;
-      job->stamps = f->stamps;
-      job->stretched = f->stretched;
-      job->root_rotation = f->root_rotation;
-      job->lookahead_s = f->lookahead_s;
-      impl_->q_surface.push(std::move(job));
-    }
-    if (!options_.realtime || source_done_) {
-      push_waiting(impl_->q_pose, std::move(f), stopping_);
-    } else {
-      impl_->q_pose.push(std::move(f));
-    }
-    time_stage("stretch", t0, t1);
-  }
-  impl_->q_pose.close();
-  impl_->q_surface.close();
-  impl_->finished_threads.fetch_add(1);
-}
-
-void Pipeline::run_pose_output() {
-  pthread_setname_np(pthread_self(), "ts-pose-out");  // top -H, gdb, /proc/PID/task
-  std::string json;
-  json.reserve(8192);
+// The pose outputs of one stretched frame: SSE, OSC, the recorder, and the latency figures.
+void Pipeline::send_pose(PipelineFrame& f) {
   char buf[64];
-  while (true) {
-    auto item = impl_->q_pose.pop(200ms);
-    if (!item) {
-      if (impl_->q_pose.closed()) break;
-      continue;
-    }
-    FramePtr f = std::move(*item);
-    const Nanos t0 = monotonic_now_ns();
-    f->stamps.sent = t0;
-    if (MonitorServer* monitor = monitor_.load(std::memory_order_acquire)) {
-      json.clear();
-      json += "{\"frame\":";
-      json += std::to_string(f->index);
-      json += ",\"lookahead_ms\":";
-      std::snprintf(buf, sizeof buf, "%.3f", f->lookahead_s * 1e3);
+  std::string& json = impl_->pose_json;  // reused: no allocation per pose
+  const Nanos t0 = monotonic_now_ns();
+  f.stamps.sent = t0;
+  if (MonitorServer* monitor = monitor_.load(std::memory_order_acquire)) {
+    json.clear();
+    json += "{\"frame\":";
+    json += std::to_string(f.index);
+    json += ",\"lookahead_ms\":";
+    std::snprintf(buf, sizeof buf, "%.3f", f.lookahead_s * 1e3);
+    json += buf;
+    const auto& s = f.stamps;
+    std::snprintf(buf, sizeof buf, ",\"stamps\":{\"capture\":%lld",
+                  static_cast<long long>(s.capture));
+    json += buf;
+    const std::pair<const char*, Nanos> st[] = {{"receipt", s.receipt},
+                                                {"synchronised", s.synchronised},
+                                                {"filtered", s.filtered},
+                                                {"solved", s.solved},
+                                                {"sent", s.sent}};
+    for (const auto& [k, v] : st) {
+      std::snprintf(buf, sizeof buf, ",\"%s\":%lld", k, static_cast<long long>(v));
       json += buf;
-      const auto& s = f->stamps;
-      std::snprintf(buf, sizeof buf, ",\"stamps\":{\"capture\":%lld",
-                    static_cast<long long>(s.capture));
+    }
+    json += "},\"joints\":[";
+    for (Eigen::Index j = 0; j < f.stretched.rows(); ++j) {
+      std::snprintf(buf, sizeof buf, "%s[%.4f,%.4f,%.4f]", j ? "," : "", f.stretched(j, 0),
+                    f.stretched(j, 1), f.stretched(j, 2));
       json += buf;
-      const std::pair<const char*, Nanos> st[] = {{"receipt", s.receipt},
-                                                  {"synchronised", s.synchronised},
-                                                  {"filtered", s.filtered},
-                                                  {"solved", s.solved},
-                                                  {"sent", s.sent}};
-      for (const auto& [k, v] : st) {
-        std::snprintf(buf, sizeof buf, ",\"%s\":%lld", k, static_cast<long long>(v));
-        json += buf;
-      }
-      json += "},\"joints\":[";
-      for (Eigen::Index j = 0; j < f->stretched.rows(); ++j) {
-        std::snprintf(buf, sizeof buf, "%s[%.4f,%.4f,%.4f]", j ? "," : "", f->stretched(j, 0),
-                      f->stretched(j, 1), f->stretched(j, 2));
-        json += buf;
-      }
-      json += "]}";
-      monitor->publish_event("pose", json);
     }
-    if (osc_ && osc_->is_open()) {
-      OscPose op;
-      op.frame = f->index;
-      op.lookahead_s = f->lookahead_s;
-      op.stamps = f->stamps;
-      op.positions = &f->stretched;
-      op.rotations = &f->rotations;
-      if (!osc_->send(op)) impl_->osc_errors.fetch_add(1, std::memory_order_relaxed);
-    }
-    if (recorder_ && recorder_->recording()) {
-      auto r = std::make_shared<RecordItem>();
-      r->type = RecordType::kPose;
-      r->index = f->index;
-      r->capture_ns = f->stamps.capture;
-      r->channels = std::move(f->take_channels);
-      recorder_->submit(std::move(r));
-      if (f->markers) {
-        auto m = std::make_shared<RecordItem>();
-        m->type = RecordType::kMarkers;
-        m->index = f->markers->sequence;
-        m->capture_ns = f->stamps.capture;
-        m->markers = f->markers;
-        recorder_->submit(std::move(m));
-      }
-    }
-    const Nanos t1 = monotonic_now_ns();
-    impl_->capture_to_sent.add(t0 - f->stamps.capture);
-    impl_->added_latency.add(t0 - f->stamps.capture - static_cast<Nanos>(f->lookahead_s * 1e9));
-    impl_->receipt_added.add(t0 - f->stamps.receipt - static_cast<Nanos>(f->lookahead_s * 1e9));
-    last_output_ns_.store(t1);
-    poses_out_.fetch_add(1, std::memory_order_relaxed);
-    time_stage("pose_out", t0, t1);
+    json += "]}";
+    monitor->publish_event("pose", json);
   }
-  impl_->finished_threads.fetch_add(1);
+  if (osc_ && osc_->is_open()) {
+    OscPose op;
+    op.frame = f.index;
+    op.lookahead_s = f.lookahead_s;
+    op.stamps = f.stamps;
+    op.positions = &f.stretched;
+    op.rotations = &f.rotations;
+    if (!osc_->send(op)) impl_->osc_errors.fetch_add(1, std::memory_order_relaxed);
+  }
+  if (recorder_ && recorder_->recording()) {
+    auto r = std::make_shared<RecordItem>();
+    r->type = RecordType::kPose;
+    r->index = f.index;
+    r->capture_ns = f.stamps.capture;
+    r->channels = std::move(f.take_channels);
+    recorder_->submit(std::move(r));
+    if (f.markers) {
+      auto m = std::make_shared<RecordItem>();
+      m->type = RecordType::kMarkers;
+      m->index = f.markers->sequence;
+      m->capture_ns = f.stamps.capture;
+      m->markers = f.markers;
+      recorder_->submit(std::move(m));
+    }
+  }
+  const Nanos t1 = monotonic_now_ns();
+  impl_->capture_to_sent.add(t0 - f.stamps.capture);
+  impl_->added_latency.add(t0 - f.stamps.capture - static_cast<Nanos>(f.lookahead_s * 1e9));
+  // "Marker packet in -> pose JSON out": from the packet that released this pose.
+  if (f.released_by_receipt > 0) impl_->receipt_added.add(t0 - f.released_by_receipt);
+  last_output_ns_.store(t1);
+  poses_out_.fetch_add(1, std::memory_order_relaxed);
+  time_stage("pose_out", t0, t1);
 }
 
 void Pipeline::run_surface() {
@@ -1152,7 +1133,6 @@ std::uint64_t Pipeline::total_drops() const {
   std::uint64_t d = 0;
   d += impl_->q_ingest.counters().dropped + impl_->q_colour.counters().dropped +
        impl_->q_cameras.counters().dropped;
-  for (auto* q : {&impl_->q_filter, &impl_->q_stretch, &impl_->q_pose}) d += q->counters().dropped;
   for (auto* q : {&impl_->q_surface, &impl_->q_render, &impl_->q_toon}) d += q->counters().dropped;
   return d;
 }
@@ -1179,8 +1159,6 @@ nlohmann::json Pipeline::status() const {
   nlohmann::json devices = impl_->devices ? impl_->devices->status() : nlohmann::json::array();
   j["devices"] = devices;
   nlohmann::json queues = nlohmann::json::array();
-  const std::pair<const char*, const BoundedQueue<FramePtr>*> fq[] = {
-      {"filter", &impl_->q_filter}, {"stretch", &impl_->q_stretch}, {"pose_out", &impl_->q_pose}};
   const std::pair<const char*, const BoundedQueue<RenderPtr>*> rq[] = {
       {"surface", &impl_->q_surface}, {"render", &impl_->q_render}, {"toon_out", &impl_->q_toon}};
   auto qjson = [](const char* n, const QueueCounters& c) {
@@ -1190,7 +1168,6 @@ nlohmann::json Pipeline::status() const {
   };
   queues.push_back(qjson("ingest", impl_->q_ingest.counters()));
   queues.push_back(qjson("cameras", impl_->q_cameras.counters()));
-  for (const auto& [n, q] : fq) queues.push_back(qjson(n, q->counters()));
   queues.push_back(qjson("colour", impl_->q_colour.counters()));
   for (const auto& [n, q] : rq) queues.push_back(qjson(n, q->counters()));
   j["queues"] = queues;
@@ -1239,8 +1216,6 @@ std::string Pipeline::metrics() const {
     << lookahead_s_.load() << "\n";
   m << "# HELP toonstage_queue_dropped_total Frames dropped (oldest first) by a full queue.\n"
        "# TYPE toonstage_queue_dropped_total counter\n";
-  const std::pair<const char*, const BoundedQueue<FramePtr>*> fq[] = {
-      {"filter", &impl_->q_filter}, {"stretch", &impl_->q_stretch}, {"pose_out", &impl_->q_pose}};
   const std::pair<const char*, const BoundedQueue<RenderPtr>*> rq[] = {
       {"surface", &impl_->q_surface}, {"render", &impl_->q_render}, {"toon_out", &impl_->q_toon}};
   m << "toonstage_queue_dropped_total{queue=\"ingest\"} " << impl_->q_ingest.counters().dropped
@@ -1249,14 +1224,10 @@ std::string Pipeline::metrics() const {
     << "\n";
   m << "toonstage_queue_dropped_total{queue=\"colour\"} " << impl_->q_colour.counters().dropped
     << "\n";
-  for (const auto& [n, q] : fq)
-    m << "toonstage_queue_dropped_total{queue=\"" << n << "\"} " << q->counters().dropped << "\n";
   for (const auto& [n, q] : rq)
     m << "toonstage_queue_dropped_total{queue=\"" << n << "\"} " << q->counters().dropped << "\n";
   m << "# HELP toonstage_queue_depth Frames waiting in a queue.\n# TYPE toonstage_queue_depth "
        "gauge\n";
-  for (const auto& [n, q] : fq)
-    m << "toonstage_queue_depth{queue=\"" << n << "\"} " << q->counters().depth << "\n";
   for (const auto& [n, q] : rq)
     m << "toonstage_queue_depth{queue=\"" << n << "\"} " << q->counters().depth << "\n";
   m << "# HELP toonstage_drops_total Frames dropped anywhere in the pipeline.\n"

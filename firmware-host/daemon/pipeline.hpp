@@ -1,13 +1,18 @@
 #pragma once
-// The live rolling-window pipeline. One thread per stage, bounded drop-oldest queues between
-// them (nothing blocks a driver or an upstream stage):
+// The live rolling-window pipeline. Bounded drop-oldest queues between threads (nothing blocks a
+// driver or an upstream stage):
 //
 //   devices (StageDevices: marker source, cameras, sync line; the drivers' own threads)
-//     ─► ingest queue ─► solve (synchronise + markers→skeleton) ─► filter (rolling-window LoG,
-//     lookahead L) ─► stretch (skeletal Laplacian) ─┬─► pose output: SSE, OSC, recorder
-//                                                   └─► surface (skin) ─► render (toon + JPEG)
-//                                                          ─► toon output: MJPEG, recorder
-//   solve ─► colour (synchronised camera frames → rho, diffusion–contraction) ─► surface
+//     ─► ingest queue ─► pose thread: synchronise ─► solve (markers→skeleton) ─► filter
+//        (rolling-window LoG, lookahead L) ─► stretch (skeletal Laplacian) ─► pose output (SSE,
+//        OSC, recorder)
+//                       └─► surface (skin, cage filter) ─► render (toon + JPEG)
+//                              ─► toon output: MJPEG, recorder
+//   pose thread ─► colour (synchronised camera frames → rho, diffusion–contraction) ─► surface
+//
+// The pose stages share one thread: together they cost tens of microseconds a frame, and each
+// hand-off between threads cost up to milliseconds of scheduling delay (issue 9). The costly
+// stages (surface, colour, render, recorder) each have their own thread and queue.
 //
 // The pose path never waits for a camera: its synchroniser has no cameras and only maps the
 // marker clock; the colour branch has its own synchroniser that holds a marker frame until the
@@ -122,11 +127,9 @@ class Pipeline {
 
  private:
   struct Impl;
-  void run_solve();
+  void run_pose();
+  void send_pose(PipelineFrame& f);
   void run_colour();
-  void run_filter();
-  void run_stretch();
-  void run_pose_output();
   void run_surface();
   void run_render();
   void run_toon_output();
@@ -142,7 +145,6 @@ class Pipeline {
   motion::Skeleton skeleton_;
   std::atomic<bool> running_{false};
   std::atomic<bool> stopping_{false};
-  std::atomic<bool> source_done_{false};
   std::atomic<stage::Nanos> last_output_ns_{0};
   std::atomic<std::uint64_t> poses_out_{0}, toon_out_{0};
   std::atomic<double> lookahead_s_{0};

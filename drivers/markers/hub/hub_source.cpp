@@ -1,9 +1,12 @@
 #include "drivers/markers/hub/hub_source.hpp"
 
+#include <pthread.h>
+
 #include <array>
 #include <cmath>
 
 #include "core/common/log.hpp"
+#include "core/common/thread_priority.hpp"
 
 namespace toonstage::drivers {
 namespace {
@@ -172,6 +175,9 @@ bool HubMarkerSource::sleep_unless_stopped(std::chrono::milliseconds d) {
 }
 
 void HubMarkerSource::run() {
+  // A packet's receipt starts the pose path's latency: this thread must not wait for a slice.
+  pthread_setname_np(pthread_self(), "hub-rx");
+  request_thread_slice(kLatencyCriticalSlice);
   auto last_sync = std::chrono::steady_clock::now() - options_.time_sync_interval;
   while (!stop_) {
     Status s = pump(std::chrono::milliseconds(50));

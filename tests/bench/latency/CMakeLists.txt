@@ -4,4 +4,4 @@
 toonstage_executable(toonstage_latency
   SOURCES latency_harness.cpp
   DEPS CLI11::CLI11 nlohmann_json::nlohmann_json PkgConfig::HTTPLIB opencv_core opencv_imgcodecs
-       opencv_imgproc Threads::Threads)
+       opencv_imgproc Threads::Threads toonstage_core_common)

@@ -12,7 +12,9 @@
 //   toon path: the /stream.mjpeg stream. Each JPEG is decoded (1/4 size, grey), the centroid of
 //     the non-background pixels is tracked, and an edge is found when it moved by more than
 //     --toon-threshold-px from the frame two before. Delay = receipt of the last byte of that
-//     JPEG - capture time of the most recent scheduled edge of the same direction.
+//     JPEG - capture time of the most recent scheduled edge of the same direction. "Beyond L"
+//     subtracts the toon path's own lookahead, as its SSE `toon` events report it: the skeletal
+//     filter's L plus the cage filter's window.
 //   added (pose): for every pose message n, receipt by the harness - the daemon's host-receipt
 //     stamp of frame n+L (the marker frame whose arrival let the filter emit n): what the daemon
 //     plus the local socket add beyond the lookahead, "marker packet in -> pose JSON out".
@@ -53,6 +55,8 @@
 #include <string>
 #include <thread>
 #include <vector>
+
+#include "core/common/thread_priority.hpp"
 
 // Last: it pulls in <resolv.h> (see firmware-host/daemon/monitor_server.cpp).
 #include <httplib.h>
@@ -116,7 +120,8 @@ nlohmann::json to_json(const Summary& s) {
 struct PhaseData {
   std::string mode;
   double seconds = 0;
-  double lookahead_ms = -1;  // as the pose messages report it
+  double lookahead_ms = -1;       // as the pose messages report it
+  double toon_lookahead_ms = -1;  // as the toon events report it: L plus the cage filter's
   std::vector<double> pose_delay_ms, toon_delay_ms, added_ms;
   std::vector<std::pair<double, double>> toon_by_time;  // (seconds into the phase, delay ms)
   std::map<int, int> pose_frame_offset;                 // detected frame - edge frame
@@ -155,6 +160,19 @@ class Harness {
     Nanos capture = 0, receipt = 0, recv = 0;
     double x = 0;
   };
+
+  // A toon frame's stamps: only its lookahead is used (the toon path's L, which includes the cage
+  // filter's window).
+  void on_toon_event(const std::string& data) {
+    double L_ms = -1;
+    try {
+      L_ms = nlohmann::json::parse(data).value("lookahead_ms", -1.0);
+    } catch (const std::exception&) {
+      return;
+    }
+    std::lock_guard lock(st_.mutex);
+    if (st_.active >= 0) st_.phases[static_cast<std::size_t>(st_.active)].toon_lookahead_ms = L_ms;
+  }
 
   void on_pose(const std::string& data, Nanos recv) {
     nlohmann::json j;
@@ -231,6 +249,9 @@ class Harness {
   }
 
   void sse_reader() {
+    // The harness's own wake-up is not the daemon's delay: like the daemon's SSE worker, the
+    // reader asks for a short scheduler slice (core/common/thread_priority.hpp).
+    toonstage::request_thread_slice(toonstage::kLatencyCriticalSlice);
     while (!st_.stop) {
       httplib::Client cli(o_.host, o_.port);
       cli.set_tcp_nodelay(true);
@@ -243,10 +264,10 @@ class Harness {
         while ((pos = buf.find("\n\n")) != std::string::npos) {
           const std::string msg = buf.substr(0, pos);
           buf.erase(0, pos + 2);
-          if (msg.rfind("event: pose\n", 0) == 0) {
-            const auto d = msg.find("data: ");
-            if (d != std::string::npos) on_pose(msg.substr(d + 6), recv);
-          }
+          const auto d = msg.find("data: ");
+          if (d == std::string::npos) continue;
+          if (msg.rfind("event: pose\n", 0) == 0) on_pose(msg.substr(d + 6), recv);
+          if (msg.rfind("event: toon\n", 0) == 0) on_toon_event(msg.substr(d + 6));
         }
         return !st_.stop.load();
       });
@@ -461,8 +482,10 @@ class Harness {
       nlohmann::json p;
       const Summary pose = summarise(ph.pose_delay_ms), toon = summarise(ph.toon_delay_ms),
                     added = summarise(ph.added_ms);
+      // Beyond the toon path's own lookahead (skeletal L + the cage filter's), when reported.
+      const double toon_L = ph.toon_lookahead_ms >= 0 ? ph.toon_lookahead_ms : ph.lookahead_ms;
       std::vector<double> toon_beyond;
-      for (double d : ph.toon_delay_ms) toon_beyond.push_back(d - ph.lookahead_ms);
+      for (double d : ph.toon_delay_ms) toon_beyond.push_back(d - toon_L);
       const Summary tb = summarise(toon_beyond);
       ph.edges_expected = static_cast<std::uint64_t>(ph.seconds * o_.rate_hz) /
                           static_cast<std::uint64_t>(step_frames_);
@@ -471,6 +494,7 @@ class Harness {
       p["lookahead_ms"] = ph.lookahead_ms;
       p["pose_capture_to_client"] = to_json(pose);
       p["pose_added_beyond_L"] = to_json(added);
+      p["toon_lookahead_ms"] = toon_L;
       p["toon_capture_to_client"] = to_json(toon);
       p["toon_beyond_L"] = to_json(tb);
       p["edges_expected"] = ph.edges_expected;
@@ -486,7 +510,7 @@ class Harness {
       for (double w0 = 0; w0 < ph.seconds; w0 += o_.window_s) {
         std::vector<double> v;
         for (const auto& [t, d] : ph.toon_by_time)
-          if (t >= w0 && t < w0 + o_.window_s) v.push_back(d - ph.lookahead_ms);
+          if (t >= w0 && t < w0 + o_.window_s) v.push_back(d - toon_L);
         windows.push_back({{"from_s", w0}, {"beyond_L", to_json(summarise(v))}});
       }
       p["toon_beyond_L_windows"] = windows;
@@ -494,10 +518,12 @@ class Harness {
       std::printf(
           "%-6s L=%6.1f ms | pose capture->client p50 %6.1f p99 %6.1f p99.9 %6.1f ms (n=%zu) | "
           "added beyond L p50 %.3f p99 %.3f p99.9 %.3f ms (n=%zu) | toon capture->client "
-          "p50 %6.1f p99 %6.1f p99.9 %6.1f ms, beyond L p99 %6.1f ms (n=%zu) | gaps %llu\n",
+          "p50 %6.1f p99 %6.1f p99.9 %6.1f ms, beyond its L %.1f ms: p50 %5.1f p99 %5.1f ms "
+          "(n=%zu) "
+          "| gaps %llu\n",
           ph.mode.c_str(), ph.lookahead_ms, pose.p50, pose.p99, pose.p999, pose.n, added.p50,
-          added.p99, added.p999, added.n, toon.p50, toon.p99, toon.p999, tb.p99, toon.n,
-          static_cast<unsigned long long>(ph.pose_gaps));
+          added.p99, added.p999, added.n, toon.p50, toon.p99, toon.p999, toon_L, tb.p50, tb.p99,
+          toon.n, static_cast<unsigned long long>(ph.pose_gaps));
       if (pose.n < ph.edges_expected * 9 / 10) {
         std::printf("  WARNING: found %zu of %llu pose edges\n", pose.n,
                     static_cast<unsigned long long>(ph.edges_expected));
