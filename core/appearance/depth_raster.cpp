@@ -1,8 +1,12 @@
 #include "core/appearance/depth_raster.hpp"
 
+#include <opencv2/core/utility.hpp>
+
 #include <algorithm>
 #include <cmath>
+#include <exception>
 #include <limits>
+#include <mutex>
 #include <string>
 
 #include "core/common/error.hpp"
@@ -59,6 +63,33 @@ cv::Mat rasterise_depth(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F, cons
     }
   }
   return depth;
+}
+
+std::vector<cv::Mat> rasterise_depths(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F,
+                                      const std::vector<Camera>& cameras, double scale,
+                                      double near_z) {
+  if (!(scale > 0 && scale <= 16)) throw Error("rasterise_depths: scale must be in (0, 16]");
+  std::vector<cv::Mat> out(cameras.size());
+  std::exception_ptr first_error;
+  std::mutex error_mutex;
+  cv::parallel_for_(
+      cv::Range(0, static_cast<int>(cameras.size())),
+      [&](const cv::Range& r) {
+        for (int l = r.start; l < r.end; ++l) {
+          const Camera& c = cameras[static_cast<std::size_t>(l)];
+          try {
+            out[static_cast<std::size_t>(l)] = rasterise_depth(
+                V, F, c, std::max(1, static_cast<int>(std::lround(c.width * scale))),
+                std::max(1, static_cast<int>(std::lround(c.height * scale))), near_z);
+          } catch (...) {
+            std::lock_guard lock(error_mutex);
+            if (!first_error) first_error = std::current_exception();
+          }
+        }
+      },
+      static_cast<double>(cameras.size()));
+  if (first_error) std::rethrow_exception(first_error);
+  return out;
 }
 
 }  // namespace toonstage::appearance

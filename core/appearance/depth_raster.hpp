@@ -8,6 +8,8 @@
 
 #include <Eigen/Core>
 
+#include <vector>
+
 #include "core/appearance/camera.hpp"
 
 namespace toonstage::appearance {
@@ -17,5 +19,13 @@ namespace toonstage::appearance {
 // face indices out of range.
 cv::Mat rasterise_depth(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F, const Camera& camera,
                         int width, int height, double near_z = 0.01);
+
+// One depth map per camera, each at the camera's size times `scale` (at least 1x1), the cameras
+// rasterised in parallel on OpenCV's thread pool (cv::parallel_for_): the four maps of a stage
+// frame are independent, and a 2-core box would otherwise leave one core idle. Same errors as
+// rasterise_depth (the first one is rethrown after all cameras are done).
+std::vector<cv::Mat> rasterise_depths(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F,
+                                      const std::vector<Camera>& cameras, double scale,
+                                      double near_z = 0.01);
 
 }  // namespace toonstage::appearance

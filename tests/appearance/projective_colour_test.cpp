@@ -326,3 +326,22 @@ TEST(DepthRaster, FeedsVisibilityLikeTheRenderer) {
   EXPECT_THROW(ta::rasterise_depth(perf.mesh.V, perf.mesh.F.array() + 1000000, cams[0], 10, 10),
                toonstage::Error);
 }
+
+TEST(DepthRaster, ParallelMapsEqualTheSerialOnes) {
+  const auto& perf = performer();
+  auto cams = ring_cameras(4);
+  cams[3].width = kW / 2;  // cameras of different sizes keep their own
+  cams[3].height = kH / 2;
+  const auto maps = ta::rasterise_depths(perf.mesh.V, perf.mesh.F, cams, 0.5);
+  ASSERT_EQ(maps.size(), cams.size());
+  for (std::size_t l = 0; l < cams.size(); ++l) {
+    const cv::Mat serial = ta::rasterise_depth(perf.mesh.V, perf.mesh.F, cams[l], cams[l].width / 2,
+                                               cams[l].height / 2);
+    ASSERT_EQ(maps[l].size(), serial.size()) << cams[l].name;
+    EXPECT_EQ(cv::norm(maps[l] != serial, cv::NORM_L1), 0.0) << cams[l].name;
+  }
+  // An error in one camera's map is rethrown once all are done.
+  EXPECT_THROW(ta::rasterise_depths(perf.mesh.V, perf.mesh.F.array() + 1000000, cams, 0.5),
+               toonstage::Error);
+  EXPECT_THROW(ta::rasterise_depths(perf.mesh.V, perf.mesh.F, cams, 0.0), toonstage::Error);
+}

@@ -11,6 +11,7 @@
 #include <opencv2/calib3d.hpp>
 
 #include <map>
+#include <thread>
 
 #include "core/appearance/depth_raster.hpp"
 #include "core/appearance/diffusion_contraction.hpp"
@@ -127,6 +128,19 @@ void BM_CpuDepthMaps_20k_x4(benchmark::State& state) {
 }
 BENCHMARK(BM_CpuDepthMaps_20k_x4)->Arg(320)->Arg(640)->Unit(benchmark::kMillisecond);
 
+// The same four maps rasterised in parallel (rasterise_depths, OpenCV's pool): wall time.
+void BM_CpuDepthMapsParallel_20k_x4(benchmark::State& state) {
+  const auto& mesh = performer(20000).mesh;
+  const auto cams = stage_cameras(640, 480);
+  const double scale = static_cast<double>(state.range(0)) / 640.0;
+  for (auto _ : state) benchmark::DoNotOptimize(ta::rasterise_depths(mesh.V, mesh.F, cams, scale));
+}
+BENCHMARK(BM_CpuDepthMapsParallel_20k_x4)
+    ->Arg(320)
+    ->Arg(640)
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
+
 void BM_DiffusionContraction_20k(benchmark::State& state) {
   const auto& mesh = performer(20000).mesh;
   const ta::DiffusionContraction dc(mesh.F, mesh.vertex_count());
@@ -186,6 +200,44 @@ void BM_ToonRenderJpeg_720p(benchmark::State& state) {
   state.counters["vertices"] = mesh.vertex_count();
 }
 BENCHMARK(BM_ToonRenderJpeg_720p)->Arg(6000)->Arg(20000)->Unit(benchmark::kMillisecond);
+
+// The whole figure for one frame, as the daemon does it: visibility depth maps (CPU
+// z-buffer, 4 x 320x240, of the 20k surface) and colour projection 20k x 4 (the colour thread),
+// and the toon render + JPEG of the 720p monitor frame of the 6k mesh (the render thread).
+// Arg 0: one after the other on one thread; Arg 1: the colour work on a second thread while
+// the render runs, as in the daemon (wall time until both are done).
+void BM_AppearanceFrame(benchmark::State& state) {
+  const auto& surface = performer(20000).mesh;
+  const auto& figure = performer(6000).mesh;
+  auto& cap = capture(camera_renderer(), surface);
+  auto& r = monitor_renderer();
+  tr::ToonParams p;
+  p.beta = 0.4;
+  r.set_params(p);
+  ta::ProjectiveColour acc(surface.vertex_count());
+  std::vector<ta::CameraObservation> views = cap.views;
+  auto colour = [&] {
+    const auto depths = ta::rasterise_depths(surface.V, surface.F, cap.cams, 0.5);
+    for (std::size_t l = 0; l < views.size(); ++l) views[l].depth = depths[l];
+    benchmark::DoNotOptimize(acc.add_frame(surface.V, surface.N, views));
+  };
+  auto render = [&] {
+    const cv::Mat frame = r.render_toon(figure, monitor_camera());
+    benchmark::DoNotOptimize(tr::encode_jpeg(frame, 80).data());
+  };
+  const bool concurrent = state.range(0) == 1;
+  for (auto _ : state) {
+    if (concurrent) {
+      std::thread t(colour);
+      render();
+      t.join();
+    } else {
+      colour();
+      render();
+    }
+  }
+}
+BENCHMARK(BM_AppearanceFrame)->Arg(0)->Arg(1)->UseRealTime()->Unit(benchmark::kMillisecond);
 
 }  // namespace
 
