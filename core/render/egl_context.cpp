@@ -54,6 +54,29 @@ SharedDisplay& shared_display() {
   return d;
 }
 
+// The GL lock (egl_context.hpp: why llvmpipe needs it). A thread holds it from binding one of
+// these contexts until none is current on it any more, and while it creates or destroys one.
+// t_holds_gl_lock makes taking it idempotent per thread (a context made current while another
+// is, a context destroyed while another is current here).
+std::mutex& gl_mutex() {
+  static std::mutex m;
+  return m;
+}
+thread_local bool t_holds_gl_lock = false;
+
+void lock_gl() {
+  if (t_holds_gl_lock) return;
+  gl_mutex().lock();
+  t_holds_gl_lock = true;
+}
+
+// Gives the lock back once no context is current on this thread.
+void unlock_gl_if_idle() {
+  if (!t_holds_gl_lock || eglGetCurrentContext() != EGL_NO_CONTEXT) return;
+  t_holds_gl_lock = false;
+  gl_mutex().unlock();
+}
+
 EGLDisplay open_display(std::string& platform) {
   const char* client_ext = eglQueryString(EGL_NO_DISPLAY, EGL_EXTENSIONS);
   auto get_platform_display = reinterpret_cast<PFNEGLGETPLATFORMDISPLAYEXTPROC>(
@@ -103,6 +126,7 @@ EglContext::EglContext() {
     display_ = shared.display;
     platform_ = shared.platform;
   }
+  lock_gl();  // held on return, with the context current (released by release())
   try {
     if (!eglBindAPI(EGL_OPENGL_ES_API))
       throw Error("render: eglBindAPI(GLES): " + egl_error_string());
@@ -138,8 +162,11 @@ EglContext::EglContext() {
     version_ = reinterpret_cast<const char*>(glGetString(GL_VERSION));
     log::get("render")->debug("EGL {} context: {} / {}", platform_, renderer_, version_);
   } catch (...) {
+    if (context_ && eglGetCurrentContext() == context_)
+      eglMakeCurrent(display_, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
     if (context_) eglDestroyContext(display_, context_);
     if (pbuffer_) eglDestroySurface(display_, pbuffer_);
+    unlock_gl_if_idle();
     std::lock_guard lock(shared.mutex);
     --shared.users;
     throw;
@@ -147,11 +174,13 @@ EglContext::EglContext() {
 }
 
 EglContext::~EglContext() {
+  lock_gl();  // destroying a context frees its scenes, which other contexts' maps walk
   if (eglGetCurrentContext() == context_) {
     eglMakeCurrent(display_, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
   }
   eglDestroyContext(display_, context_);
   if (pbuffer_) eglDestroySurface(display_, pbuffer_);
+  unlock_gl_if_idle();
   auto& shared = shared_display();
   std::lock_guard lock(shared.mutex);
   --shared.users;
@@ -159,14 +188,19 @@ EglContext::~EglContext() {
 
 void EglContext::make_current() {
   if (eglGetCurrentContext() == context_) return;
+  lock_gl();
   if (!eglMakeCurrent(display_, pbuffer_ ? pbuffer_ : EGL_NO_SURFACE,
-                      pbuffer_ ? pbuffer_ : EGL_NO_SURFACE, context_))
-    throw Error("render: eglMakeCurrent: " + egl_error_string());
+                      pbuffer_ ? pbuffer_ : EGL_NO_SURFACE, context_)) {
+    const std::string error = egl_error_string();
+    unlock_gl_if_idle();
+    throw Error("render: eglMakeCurrent: " + error);
+  }
 }
 
 void EglContext::release() {
-  if (eglGetCurrentContext() == context_)
-    eglMakeCurrent(display_, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
+  if (eglGetCurrentContext() != context_) return;
+  eglMakeCurrent(display_, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);  // flushes: locked
+  unlock_gl_if_idle();
 }
 
 }  // namespace toonstage::render

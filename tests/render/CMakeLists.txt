@@ -3,6 +3,12 @@ toonstage_test(toonstage_render_tests
   DEPS toonstage_core_render
   LABELS unit)
 
+# Renderers on several threads at once (the simulated stage's use): llvmpipe's shared screen.
+toonstage_test(toonstage_render_concurrency_tests
+  SOURCES concurrent_render_test.cpp
+  DEPS toonstage_core_render
+  LABELS unit)
+
 # The demo figure against a stored golden image (needs the simulated performer).
 toonstage_test(toonstage_render_golden_tests
   SOURCES golden_test.cpp

@@ -117,12 +117,24 @@ nlohmann::json to_json(const Summary& s) {
           {"p999_ms", s.p999}, {"max_ms", s.max}, {"mean_ms", s.mean}};
 }
 
+// The hops of "added beyond L", between consecutive stamps of the releasing marker frame m and
+// the pose m-L it released.
+constexpr const char* kPoseHops[] = {
+    "receipt(m) -> synchronised(m): hub receive thread to the pose thread",
+    "synchronised(m) -> filtered(m-L): solve + filter",
+    "filtered -> solved: stretch",
+    "solved -> sent: pose output (JSON)",
+    "sent -> client: broadcaster, SSE worker, loopback socket, harness read",
+};
+constexpr std::size_t kPoseHopCount = std::size(kPoseHops);
+
 struct PhaseData {
   std::string mode;
   double seconds = 0;
   double lookahead_ms = -1;       // as the pose messages report it
   double toon_lookahead_ms = -1;  // as the toon events report it: L plus the cage filter's
   std::vector<double> pose_delay_ms, toon_delay_ms, added_ms;
+  std::vector<double> hop_ms[kPoseHopCount];
   std::vector<std::pair<double, double>> toon_by_time;  // (seconds into the phase, delay ms)
   std::map<int, int> pose_frame_offset;                 // detected frame - edge frame
   std::uint64_t pose_messages = 0, pose_gaps = 0, jpegs = 0, edges_expected = 0;
@@ -157,7 +169,7 @@ class Harness {
 
   // ---- pose path ----------------------------------------------------------------------------
   struct PoseRec {
-    Nanos capture = 0, receipt = 0, recv = 0;
+    Nanos capture = 0, receipt = 0, synchronised = 0, filtered = 0, solved = 0, sent = 0, recv = 0;
     double x = 0;
   };
 
@@ -189,6 +201,10 @@ class Harness {
     PoseRec r;
     r.capture = s.value("capture", Nanos{0});
     r.receipt = s.value("receipt", Nanos{0});
+    r.synchronised = s.value("synchronised", Nanos{0});
+    r.filtered = s.value("filtered", Nanos{0});
+    r.solved = s.value("solved", Nanos{0});
+    r.sent = s.value("sent", Nanos{0});
     r.recv = recv;
     r.x = j["joints"][0][0].get<double>();
     const double L_ms = j.value("lookahead_ms", 0.0);
@@ -215,8 +231,15 @@ class Harness {
     ph.pose_messages++;
     ph.lookahead_ms = L_ms;
     // Added beyond L: this message m let the filter emit frame m-L.
-    if (auto it = poses_.find(n - Lf); it != poses_.end() && r.receipt > 0)
-      ph.added_ms.push_back(static_cast<double>(it->second.recv - r.receipt) * 1e-6);
+    if (auto it = poses_.find(n - Lf); it != poses_.end() && r.receipt > 0) {
+      const PoseRec& e = it->second;  // the pose this message's marker frame released
+      ph.added_ms.push_back(static_cast<double>(e.recv - r.receipt) * 1e-6);
+      // Where that time went, hop by hop (kPoseHops).
+      const Nanos marks[] = {r.receipt, r.synchronised, e.filtered, e.solved, e.sent, e.recv};
+      if (std::all_of(std::begin(marks), std::end(marks), [](Nanos t) { return t > 0; }))
+        for (std::size_t k = 0; k + 1 < std::size(marks); ++k)
+          ph.hop_ms[k].push_back(static_cast<double>(marks[k + 1] - marks[k]) * 1e-6);
+    }
     // Edge detection on the root's x.
     if (!level_known_) {  // start in the level the schedule says (only the sign is used)
       level_high_ = ((n / step_frames_) % 2) == 1;
@@ -514,6 +537,10 @@ class Harness {
         windows.push_back({{"from_s", w0}, {"beyond_L", to_json(summarise(v))}});
       }
       p["toon_beyond_L_windows"] = windows;
+      nlohmann::json hops = nlohmann::json::array();
+      for (std::size_t k = 0; k < kPoseHopCount; ++k)
+        hops.push_back({{"hop", kPoseHops[k]}, {"ms", to_json(summarise(ph.hop_ms[k]))}});
+      p["pose_added_hops"] = hops;
       out["phases"].push_back(p);
       std::printf(
           "%-6s L=%6.1f ms | pose capture->client p50 %6.1f p99 %6.1f p99.9 %6.1f ms (n=%zu) | "
@@ -524,6 +551,11 @@ class Harness {
           ph.mode.c_str(), ph.lookahead_ms, pose.p50, pose.p99, pose.p999, pose.n, added.p50,
           added.p99, added.p999, added.n, toon.p50, toon.p99, toon.p999, toon_L, tb.p50, tb.p99,
           toon.n, static_cast<unsigned long long>(ph.pose_gaps));
+      for (std::size_t k = 0; k < kPoseHopCount; ++k) {
+        const Summary h = summarise(ph.hop_ms[k]);
+        std::printf("    hop %-72s p50 %.3f p99 %.3f p99.9 %.3f ms\n", kPoseHops[k], h.p50, h.p99,
+                    h.p999);
+      }
       if (pose.n < ph.edges_expected * 9 / 10) {
         std::printf("  WARNING: found %zu of %llu pose edges\n", pose.n,
                     static_cast<unsigned long long>(ph.edges_expected));
