@@ -260,9 +260,6 @@ class CurrentScope {
 
 }  // namespace
 
-// The outline taps reach at most this far from a pixel (outline_width_px <= 16, radius <= 8).
-constexpr int kMaxTapRadius = 8;
-
 struct ToonRenderer::Impl {
   EglContext egl;
   int W, H;
@@ -506,17 +503,11 @@ struct ToonRenderer::Impl {
     glBindFramebuffer(GL_FRAMEBUFFER, fbo_out);
     glViewport(0, 0, W, H);
     glDisable(GL_DEPTH_TEST);
+    glDisable(GL_SCISSOR_TEST);
     glClearColor(rgb[2] / 255.f, rgb[1] / 255.f, rgb[0] / 255.f, 0.f);  // BGRA bytes
     glClearDepthf(1.f);
-    if (image.empty()) {  // only the figure's box is read back (read_output)
-      glEnable(GL_SCISSOR_TEST);
-      glScissor(box_x0, box_y0, box_x1 - box_x0, box_y1 - box_y0);
-      glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
-      glDisable(GL_SCISSOR_TEST);
-      return;
-    }
-    glDisable(GL_SCISSOR_TEST);
     glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+    if (image.empty()) return;
     cv::Mat bgr;
     if (image.type() == CV_8UC3) {
       bgr = image.isContinuous() ? image : image.clone();
@@ -538,37 +529,16 @@ struct ToonRenderer::Impl {
     glBindVertexArray(0);
   }
 
-  // Reads the output target back as BGR (and the coverage mask). Over a plain background only
-  // the figure's screen box is read and the rest is filled on the CPU with the clear colour:
-  // on llvmpipe reading a whole 720p frame back costs more than shading the figure.
-  cv::Mat read_output(cv::Mat* mask, const cv::Vec3b* plain_background = nullptr) {
+  cv::Mat read_output(cv::Mat* mask) {
     glBindFramebuffer(GL_FRAMEBUFFER, fbo_out);
-    if (!plain_background) {
-      readback.create(H, W, CV_8UC4);
-      glReadPixels(0, 0, W, H, GL_RGBA, GL_UNSIGNED_BYTE, readback.data);
-      check_gl("read-back");
-      cv::Mat out;
-      cv::cvtColor(readback, out, cv::COLOR_BGRA2BGR);
-      if (mask) {
-        cv::extractChannel(readback, *mask, 3);
-        cv::threshold(*mask, *mask, 0, 255, cv::THRESH_BINARY);
-      }
-      return out;
-    }
-    const cv::Vec3b& rgb = *plain_background;
-    cv::Mat out(H, W, CV_8UC3, cv::Scalar(rgb[2], rgb[1], rgb[0]));  // the clear colour, BGR
-    if (mask) mask->create(H, W, CV_8UC1), mask->setTo(0);
-    const cv::Rect box(box_x0, box_y0, box_x1 - box_x0, box_y1 - box_y0);
-    if (box.width <= 0 || box.height <= 0) return out;
-    readback.create(box.height, box.width, CV_8UC4);
-    glReadPixels(box.x, box.y, box.width, box.height, GL_RGBA, GL_UNSIGNED_BYTE, readback.data);
+    readback.create(H, W, CV_8UC4);
+    glReadPixels(0, 0, W, H, GL_RGBA, GL_UNSIGNED_BYTE, readback.data);
     check_gl("read-back");
-    cv::Mat roi = out(box);
-    cv::cvtColor(readback, roi, cv::COLOR_BGRA2BGR);
+    cv::Mat out;
+    cv::cvtColor(readback, out, cv::COLOR_BGRA2BGR);
     if (mask) {
-      cv::Mat mroi = (*mask)(box);
-      cv::extractChannel(readback, mroi, 3);
-      cv::threshold(mroi, mroi, 0, 255, cv::THRESH_BINARY);
+      cv::extractChannel(readback, *mask, 3);
+      cv::threshold(*mask, *mask, 0, 255, cv::THRESH_BINARY);
     }
     return out;
   }
@@ -651,23 +621,13 @@ cv::Mat ToonRenderer::render_toon(const surface::TriMesh& mesh, const appearance
   m.upload_mesh(mesh, camera);
 
   // 1. Geometry: tau and (facet normal, depth) for the figure.
-  // Only the figure's screen box is drawn and read (the outline taps reach at most
-  // kMaxTapRadius beyond it): the clears stop there too, a whole 720p frame of three targets
-  // being most of the pass on llvmpipe.
   glBindFramebuffer(GL_FRAMEBUFFER, m.fbo_geom);
   glViewport(0, 0, m.W, m.H);
-  {
-    const int pad = kMaxTapRadius + 1;
-    const int x0 = std::max(0, m.box_x0 - pad), y0 = std::max(0, m.box_y0 - pad);
-    const int x1 = std::min(m.W, m.box_x1 + pad), y1 = std::min(m.H, m.box_y1 + pad);
-    glEnable(GL_SCISSOR_TEST);
-    glScissor(x0, y0, std::max(0, x1 - x0), std::max(0, y1 - y0));
-  }
+  glDisable(GL_SCISSOR_TEST);
   const float zero[4] = {0, 0, 0, 0};
   glClearBufferfv(GL_COLOR, 0, zero);
   glClearBufferfv(GL_COLOR, 1, zero);  // w = 0: no surface
   glClearBufferfi(GL_DEPTH_STENCIL, 0, 1.0f, 0);
-  glDisable(GL_SCISSOR_TEST);
   glEnable(GL_DEPTH_TEST);
   glDepthFunc(GL_LESS);
   glUseProgram(m.toon.id);
@@ -726,7 +686,7 @@ cv::Mat ToonRenderer::render_toon(const surface::TriMesh& mesh, const appearance
   glDisable(GL_SCISSOR_TEST);
   glActiveTexture(GL_TEXTURE0);
   check_gl("render_toon");
-  return m.read_output(mask, background.empty() ? &p.background_rgb : nullptr);
+  return m.read_output(mask);
 }
 
 cv::Mat ToonRenderer::render_colour(const surface::TriMesh& mesh, const appearance::Camera& camera,
@@ -752,7 +712,7 @@ cv::Mat ToonRenderer::render_colour(const surface::TriMesh& mesh, const appearan
   glUniform1f(glGetUniformLocation(m.colour.id, "u_ambient"), static_cast<float>(params.ambient));
   m.draw_mesh();
   check_gl("render_colour");
-  return m.read_output(mask, background.empty() ? &params.background_rgb : nullptr);
+  return m.read_output(mask);
 }
 
 cv::Mat ToonRenderer::render_depth(const surface::TriMesh& mesh, const appearance::Camera& camera) {

@@ -193,33 +193,6 @@ TEST(ToonRenderer, CompositesOverTheBackgroundFrame) {
   EXPECT_EQ(colour.at<cv::Vec3b>(kH - 2, kW - 2), cv::Vec3b(10, 200, 30));
 }
 
-// Over a plain background only the figure's screen box is cleared, drawn and read back; the
-// frame must still equal the full-frame path (a uniform background image of the same colour),
-// also after the figure moved (nothing stale of the previous box may show).
-TEST(ToonRenderer, APlainBackgroundFrameEqualsTheFullFrameRead) {
-  tr::ToonRenderer r(kW, kH);
-  tr::ToonParams p;
-  p.outline_width_px = 16;  // the widest taps reach furthest outside the box
-  p.background_rgb = cv::Vec3b(40, 90, 200);
-  r.set_params(p);
-  const cv::Mat uniform(kH, kW, CV_8UC3, cv::Scalar(200, 90, 40));  // the same colour, BGR
-  for (const double x : {-0.45, 0.4, 0.05}) {
-    const auto mesh = uv_sphere(0.25, {x, 1.1, 0});
-    cv::Mat box_mask, full_mask;
-    const cv::Mat box = r.render_toon(mesh, front_camera(), {}, &box_mask);
-    const cv::Mat full = r.render_toon(mesh, front_camera(), uniform, &full_mask);
-    EXPECT_EQ(cv::norm(box, full, cv::NORM_INF), 0.0) << "x = " << x;
-    EXPECT_EQ(cv::norm(box_mask, full_mask, cv::NORM_INF), 0.0) << "x = " << x;
-    EXPECT_GT(cv::countNonZero(box_mask), 300);
-    const cv::Mat colour = r.render_colour(mesh, front_camera(), {}, {}, &box_mask);
-    tr::ColourParams cp;
-    const cv::Mat colour_full = r.render_colour(
-        mesh, front_camera(), cp, cv::Mat(kH, kW, CV_8UC3, cv::Scalar::all(40)), &full_mask);
-    EXPECT_EQ(cv::norm(colour, colour_full, cv::NORM_INF), 0.0) << "x = " << x;
-    EXPECT_EQ(cv::norm(box_mask, full_mask, cv::NORM_INF), 0.0) << "x = " << x;
-  }
-}
-
 TEST(ToonRenderer, SeveralRenderersOnSeveralThreads) {
   const auto mesh = uv_sphere(0.5, {0, 1, 0});
   cv::Mat reference;
