@@ -150,8 +150,19 @@ void BM_DiffusionContraction_20k(benchmark::State& state) {
 }
 BENCHMARK(BM_DiffusionContraction_20k)->Unit(benchmark::kMillisecond);
 
+const ta::Camera& monitor_camera();
+
+// Warmed up: llvmpipe compiles each shader variant on its first draw (tens of ms), which would
+// otherwise land in whichever benchmark runs first.
 tr::ToonRenderer& monitor_renderer() {
   static tr::ToonRenderer r(1280, 720);
+  static const bool warm = [] {
+    const auto& mesh = performer(6000).mesh;
+    (void)r.render_colour(mesh, monitor_camera());
+    (void)r.render_toon(mesh, monitor_camera());
+    return true;
+  }();
+  (void)warm;
   return r;
 }
 
