@@ -1,10 +1,13 @@
 #include "core/common/thread_priority.hpp"
 
+#include <pthread.h>
 #include <sched.h>
 #include <sys/resource.h>
 #include <sys/syscall.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <atomic>
 #include <cerrno>
 #include <cstdint>
 
@@ -52,6 +55,35 @@ bool request_thread_slice(std::chrono::nanoseconds slice) {
   (void)slice;
   return false;
 #endif
+}
+
+namespace {
+std::atomic<int> g_latency_priority{0};
+}  // namespace
+
+void set_latency_critical_priority(int priority) {
+  g_latency_priority.store(priority, std::memory_order_relaxed);
+}
+
+int latency_critical_priority() {
+  return g_latency_priority.load(std::memory_order_relaxed);
+}
+
+LatencyScheduling make_thread_latency_critical(int realtime_priority) {
+  if (realtime_priority > 0) {
+    sched_param sp{};
+    sp.sched_priority = std::min(realtime_priority, sched_get_priority_max(SCHED_FIFO));
+    if (pthread_setschedparam(pthread_self(), SCHED_FIFO | SCHED_RESET_ON_FORK, &sp) == 0)
+      return LatencyScheduling::kRealtime;
+  }
+  return request_thread_slice(kLatencyCriticalSlice) ? LatencyScheduling::kShortSlice
+                                                     : LatencyScheduling::kNormal;
+}
+
+void make_thread_normal() {
+  sched_param sp{};
+  pthread_setschedparam(pthread_self(), SCHED_OTHER, &sp);
+  request_thread_slice(std::chrono::nanoseconds{0});  // 0: the kernel's default slice
 }
 
 }  // namespace toonstage

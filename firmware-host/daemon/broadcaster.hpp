@@ -12,7 +12,13 @@
 
 namespace toonstage::host {
 
-using Message = std::shared_ptr<const std::string>;
+// The bytes to write, and the instant the latency of writing them is counted from (0: not timed;
+// e.g. the host receipt of the marker packet a pose event answers).
+struct OutMessage {
+  std::string bytes;
+  std::int64_t origin_ns = 0;  // CLOCK_MONOTONIC
+};
+using Message = std::shared_ptr<const OutMessage>;
 
 class Broadcaster {
  public:

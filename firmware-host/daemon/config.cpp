@@ -288,6 +288,8 @@ DaemonConfig parse_config(const std::string& text, const std::string& file,
   c.pipeline.max_skew_ms = pl.number("max_skew_ms", c.pipeline.max_skew_ms, 0.1, 1000.0);
   c.pipeline.watchdog_stall_s =
       pl.number("watchdog_stall_s", c.pipeline.watchdog_stall_s, 0.1, 600.0);
+  c.pipeline.realtime_priority =
+      static_cast<int>(pl.integer("realtime_priority", c.pipeline.realtime_priority, 0, 99));
 
   auto& su = s.at("surface");
   c.surface.skinning = su.choice("skinning", c.surface.skinning, {"lbs", "dqs"});

@@ -106,6 +106,7 @@ struct PipelineConfig {
   int queue_depth = 8;            // frames per inter-stage queue (drop-oldest beyond)
   double max_skew_ms = 20.0;      // synchroniser: camera frame vs marker frame match window
   double watchdog_stall_s = 2.0;  // stop feeding the watchdog after this long without frames
+  int realtime_priority = 10;     // SCHED_FIFO of the pose path's threads; 0: none
 };
 
 struct SurfaceConfig {

@@ -71,6 +71,7 @@ struct MonitorServer::Impl {
   std::atomic<std::size_t> streaming{0};
   std::atomic<std::uint64_t> requests{0}, unauthorized{0}, bad_requests{0}, rejected{0};
   std::atomic<bool> stopping{false};
+  LatencyStats event_write{4096}, toon_write{1024};
   // The handlers of the methods cpp-httplib 0.11 reads a request body for, by "METHOD /path":
   // the pre-routing handler dispatches a request without Content-Length or Transfer-Encoding
   // here itself (see start()).
@@ -232,11 +233,14 @@ Status MonitorServer::start() {
             if (++state->idle < 4) return true;
             state->idle = 0;
             if (!state->last) return sink.write("\r\n", 2);
-            return sink.write(state->last->data(), state->last->size());
+            return sink.write(state->last->bytes.data(), state->last->bytes.size());
           }
           state->idle = 0;
           state->last = *m;
-          return sink.write((*m)->data(), (*m)->size());
+          if (!sink.write((*m)->bytes.data(), (*m)->bytes.size())) return false;
+          if ((*m)->origin_ns > 0)
+            impl->toon_write.add(stage::monotonic_now_ns() - (*m)->origin_ns);
+          return true;
         },
         [impl](bool) { impl->streaming.fetch_sub(1); });
   });
@@ -257,11 +261,10 @@ Status MonitorServer::start() {
     res.set_chunked_content_provider(
         "text/event-stream",
         [impl, sub, first, idle](std::size_t, httplib::DataSink& sink) {
-          // Each pose wakes this worker: it asks for a short slice (thread_priority.hpp) so
-          // the write does not wait for a busy core's slice to end. The pool's worker keeps it.
-          static thread_local const bool short_slice = request_thread_slice(kLatencyCriticalSlice);
-          (void)short_slice;
           if (!first->empty()) {
+            // Each pose wakes this worker: while it streams, it is latency-critical
+            // (thread_priority.hpp); the releaser below gives the pool thread back as it was.
+            make_thread_latency_critical(latency_critical_priority());
             const bool ok = sink.write(first->data(), first->size());
             first->clear();
             if (!ok) return false;
@@ -281,9 +284,15 @@ Status MonitorServer::start() {
             return true;
           }
           *idle = 0;
-          return sink.write((*m)->data(), (*m)->size());
+          if (!sink.write((*m)->bytes.data(), (*m)->bytes.size())) return false;
+          if ((*m)->origin_ns > 0)
+            impl->event_write.add(stage::monotonic_now_ns() - (*m)->origin_ns);
+          return true;
         },
-        [impl](bool) { impl->streaming.fetch_sub(1); });
+        [impl](bool) {
+          make_thread_normal();
+          impl->streaming.fetch_sub(1);
+        });
   });
 
   svr.Get("/api/status", [&h](const httplib::Request&, httplib::Response& res) {
@@ -382,19 +391,31 @@ void MonitorServer::stop() {
   thread_.join();
 }
 
-void MonitorServer::publish_jpeg(const std::string& jpeg) {
-  auto part = std::make_shared<std::string>();
-  part->reserve(jpeg.size() + 128);
-  part->append("--").append(kBoundary).append("\r\nContent-Type: image/jpeg\r\nContent-Length: ");
-  part->append(std::to_string(jpeg.size())).append("\r\n\r\n").append(jpeg).append("\r\n");
+void MonitorServer::publish_jpeg(const std::string& jpeg, std::int64_t due_ns) {
+  auto part = std::make_shared<OutMessage>();
+  part->origin_ns = due_ns;
+  std::string& b = part->bytes;
+  b.reserve(jpeg.size() + 128);
+  b.append("--").append(kBoundary).append("\r\nContent-Type: image/jpeg\r\nContent-Length: ");
+  b.append(std::to_string(jpeg.size())).append("\r\n\r\n").append(jpeg).append("\r\n");
   impl_->mjpeg.publish(std::move(part));
 }
 
-void MonitorServer::publish_event(const char* event, const std::string& json) {
-  auto msg = std::make_shared<std::string>();
-  msg->reserve(json.size() + 32);
-  msg->append("event: ").append(event).append("\ndata: ").append(json).append("\n\n");
+void MonitorServer::publish_event(const char* event, const std::string& json,
+                                  std::int64_t origin_ns) {
+  auto msg = std::make_shared<OutMessage>();
+  msg->origin_ns = origin_ns;
+  msg->bytes.reserve(json.size() + 32);
+  msg->bytes.append("event: ").append(event).append("\ndata: ").append(json).append("\n\n");
   impl_->sse.publish(std::move(msg));
+}
+
+LatencySummary MonitorServer::event_write_latency() const {
+  return impl_->event_write.summary();
+}
+
+LatencySummary MonitorServer::toon_write_latency() const {
+  return impl_->toon_write.summary();
 }
 
 MonitorCounters MonitorServer::counters() const {

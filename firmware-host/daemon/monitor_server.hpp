@@ -27,6 +27,7 @@
 
 #include "core/common/error.hpp"
 #include "firmware-host/daemon/broadcaster.hpp"
+#include "firmware-host/daemon/latency_stats.hpp"
 
 namespace toonstage::host {
 
@@ -76,11 +77,19 @@ class MonitorServer {
   const std::string& bind_address() const { return options_.bind; }
 
   // One encoded toon frame (JPEG bytes). Builds the multipart part once for all clients.
-  void publish_jpeg(const std::string& jpeg);
-  // One server-sent event; `json` must be a single line.
-  void publish_event(const char* event, const std::string& json);
+  // `due_ns` > 0: the instant the frame could have been shown at the earliest (capture + the toon
+  // path's lookahead); the time from there to the frame's last byte written to a client's
+  // socket is kept (toon_write_latency).
+  void publish_jpeg(const std::string& jpeg, std::int64_t due_ns = 0);
+  // One server-sent event; `json` must be a single line. `origin_ns` > 0: the instant the event
+  // answers (a pose: the host receipt of the marker packet that released it); the time from
+  // there to the event written to a client's socket is kept (event_write_latency).
+  void publish_event(const char* event, const std::string& json, std::int64_t origin_ns = 0);
 
   MonitorCounters counters() const;
+  // Per delivery to a client: origin -> the bytes accepted by its socket (the write returned).
+  LatencySummary event_write_latency() const;
+  LatencySummary toon_write_latency() const;
 
  private:
   struct Impl;

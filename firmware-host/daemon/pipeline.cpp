@@ -480,7 +480,23 @@ bool Pipeline::finished() const {
 // (docs/performance.md, Latency). The costly stages keep their own threads and queues.
 void Pipeline::run_pose() {
   pthread_setname_np(pthread_self(), "ts-pose");  // top -H, gdb, /proc/PID/task
-  request_thread_slice(kLatencyCriticalSlice);
+  if (options_.realtime) {  // the as-fast-as-possible harness must not hog a core
+    const int prio = latency_critical_priority();
+    switch (make_thread_latency_critical(prio)) {
+      case LatencyScheduling::kRealtime:
+        log::get("pipeline")->info("pose path: SCHED_FIFO priority {}", prio);
+        break;
+      case LatencyScheduling::kShortSlice:
+      case LatencyScheduling::kNormal:
+        log::get("pipeline")
+            ->warn(
+                "pose path: real-time scheduling {} (pipeline.realtime_priority {}); poses "
+                "may wait ms for a core while the renderer runs. Grant it with LimitRTPRIO= "
+                "(systemd) or CAP_SYS_NICE",
+                prio > 0 ? "refused" : "off", prio);
+        break;
+    }
+  }
   auto logger = log::get("pipeline");
   const auto& set = impl_->marker_set;
   const auto n_markers = static_cast<Eigen::Index>(set.markers.size());
@@ -733,7 +749,8 @@ void Pipeline::send_pose(PipelineFrame& f) {
       json += buf;
     }
     json += "]}";
-    monitor->publish_event("pose", json);
+    // Timed from the marker packet that released the pose: "packet in -> pose JSON out".
+    monitor->publish_event("pose", json, f.released_by_receipt);
   }
   if (osc_ && osc_->is_open()) {
     OscPose op;
@@ -1066,7 +1083,9 @@ void Pipeline::run_toon_output() {
     const Nanos t0 = monotonic_now_ns();
     job->stamps.sent = t0;
     if (MonitorServer* monitor = monitor_.load(std::memory_order_acquire)) {
-      monitor->publish_jpeg(*job->jpeg);
+      // Timed from when the frame could have been shown at the earliest (capture + lookahead).
+      monitor->publish_jpeg(*job->jpeg,
+                            job->stamps.capture + static_cast<Nanos>(job->lookahead_s * 1e9));
       // The toon frame's stamps (issue: latency you can see), as the pose events carry theirs.
       const auto& st = job->stamps;
       nlohmann::json ev{{"frame", job->index},

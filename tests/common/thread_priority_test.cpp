@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <pthread.h>
+#include <sched.h>
 #include <sys/resource.h>
 #include <sys/syscall.h>
 #include <unistd.h>
@@ -60,6 +62,28 @@ TEST(ThreadPriority, ASliceRequestSetsTheSliceAndKeepsTheNiceness) {
   EXPECT_EQ(nice_after, 5) << "the request must not reset the thread's niceness";
   if (!after) GTEST_SKIP() << "this kernel does not show se.slice in /proc/thread-self/sched";
   EXPECT_EQ(*after, kLatencyCriticalSlice.count()) << "slice before the request: " << *before;
+}
+
+TEST(ThreadPriority, LatencyCriticalIsRealtimeWhenAllowedAndUndone) {
+  LatencyScheduling got{};
+  int policy_during = -1, prio_during = -1, policy_after = -1, policy_zero = -1;
+  std::thread t([&] {
+    got = make_thread_latency_critical(10);
+    sched_param sp{};
+    pthread_getschedparam(pthread_self(), &policy_during, &sp);
+    prio_during = sp.sched_priority;
+    make_thread_normal();
+    pthread_getschedparam(pthread_self(), &policy_after, &sp);
+    make_thread_latency_critical(0);  // 0: never real-time
+    pthread_getschedparam(pthread_self(), &policy_zero, &sp);
+  });
+  t.join();
+  EXPECT_EQ(policy_after & ~SCHED_RESET_ON_FORK, SCHED_OTHER);
+  EXPECT_EQ(policy_zero & ~SCHED_RESET_ON_FORK, SCHED_OTHER);
+  if (got != LatencyScheduling::kRealtime)
+    GTEST_SKIP() << "SCHED_FIFO refused here (no CAP_SYS_NICE, RLIMIT_RTPRIO 0)";
+  EXPECT_EQ(policy_during & ~SCHED_RESET_ON_FORK, SCHED_FIFO);
+  EXPECT_EQ(prio_during, 10);
 }
 
 }  // namespace

@@ -17,6 +17,7 @@
 #include <mutex>
 #include <thread>
 
+#include "core/stage/frames.hpp"
 #include "firmware-host/daemon/config.hpp"
 #include "firmware-host/daemon/monitor_server.hpp"
 #include "firmware-host/daemon/osc_sender.hpp"
@@ -270,6 +271,42 @@ TEST_F(MonitorTest, MjpegAndEventsStream) {
             std::string::npos);
   EXPECT_NE(events.find("event: skeleton\ndata: {\"names\":[\"a\"]"), std::string::npos);
   EXPECT_NE(events.find("event: pose\ndata: {\"frame\":1}"), std::string::npos);
+}
+
+// The time from a message's origin to its bytes written to a client's socket is kept per
+// stream; untimed messages (origin 0) are not counted.
+TEST_F(MonitorTest, WriteLatencyIsTimedFromTheMessagesOrigin) {
+  std::atomic<bool> stop{false};
+  std::thread pub([&] {
+    while (!stop) {
+      const auto now = toonstage::stage::monotonic_now_ns();
+      server_->publish_event("pose", R"({"frame":2})", now - 3'000'000);  // 3 ms ago
+      server_->publish_event("note", R"({"frame":0})");                   // not timed
+      server_->publish_jpeg(std::string(1000, 'J'), now - 5'000'000);
+      std::this_thread::sleep_for(5ms);
+    }
+  });
+  {
+    auto c = client();
+    int poses = 0;
+    std::string events;
+    c.Get("/events", [&](const char* d, size_t n) {
+      events.append(d, n);
+      for (std::size_t p; (p = events.find("event: pose")) != std::string::npos;)
+        events.erase(0, p + 11), ++poses;
+      return poses < 5;
+    });
+    std::size_t bytes = 0;
+    c.Get("/stream.mjpeg", [&](const char*, size_t n) { return (bytes += n) < 5000; });
+  }
+  stop = true;
+  pub.join();
+  const auto ev = server_->event_write_latency(), toon = server_->toon_write_latency();
+  EXPECT_GE(ev.count, 5u);
+  EXPECT_GE(ev.p50_ms, 3.0);
+  EXPECT_LT(ev.p50_ms, 1000.0);
+  EXPECT_GE(toon.count, 3u);
+  EXPECT_GE(toon.p50_ms, 5.0);
 }
 
 TEST_F(MonitorTest, StreamingClientsAreBoundedAndSlowOnesNeverBlockPublish) {

@@ -61,26 +61,34 @@ TEST(LatencyStats, WindowKeepsTheNewest) {
   EXPECT_EQ(s.summary().count, 110u);
 }
 
+namespace {
+Message text(std::string s) {
+  auto m = std::make_shared<OutMessage>();
+  m->bytes = std::move(s);
+  return m;
+}
+}  // namespace
+
 TEST(Broadcaster, SlowClientLosesOnlyItsOwnOldestMessages) {
   Broadcaster b(4, 2);
   auto fast = b.subscribe(false);
   auto slow = b.subscribe(false);
   for (int i = 0; i < 10; ++i) {
-    b.publish(std::make_shared<const std::string>(std::to_string(i)));
-    ASSERT_EQ(**fast->queue().try_pop(), std::to_string(i));
+    b.publish(text(std::to_string(i)));
+    ASSERT_EQ((*fast->queue().try_pop())->bytes, std::to_string(i));
   }
   // The slow one kept the two newest and lost eight.
-  EXPECT_EQ(**slow->queue().try_pop(), "8");
-  EXPECT_EQ(**slow->queue().try_pop(), "9");
+  EXPECT_EQ((*slow->queue().try_pop())->bytes, "8");
+  EXPECT_EQ((*slow->queue().try_pop())->bytes, "9");
   EXPECT_EQ(b.client_drops(), 8u);
 }
 
 TEST(Broadcaster, ClientLimitAndReplayAndUnsubscribe) {
   Broadcaster b(2, 4);
-  b.publish(std::make_shared<const std::string>("latest"));
+  b.publish(text("latest"));
   auto a = b.subscribe(true);
   ASSERT_TRUE(a);
-  EXPECT_EQ(**a->queue().try_pop(), "latest");
+  EXPECT_EQ((*a->queue().try_pop())->bytes, "latest");
   auto c = b.subscribe(false);
   ASSERT_TRUE(c);
   EXPECT_EQ(b.subscribe(false), nullptr);

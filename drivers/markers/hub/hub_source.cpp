@@ -175,9 +175,9 @@ bool HubMarkerSource::sleep_unless_stopped(std::chrono::milliseconds d) {
 }
 
 void HubMarkerSource::run() {
-  // A packet's receipt starts the pose path's latency: this thread must not wait for a slice.
+  // A packet's receipt starts the pose path's latency: this thread must not wait for a core.
   pthread_setname_np(pthread_self(), "hub-rx");
-  request_thread_slice(kLatencyCriticalSlice);
+  make_thread_latency_critical(latency_critical_priority());
   auto last_sync = std::chrono::steady_clock::now() - options_.time_sync_interval;
   while (!stop_) {
     Status s = pump(std::chrono::milliseconds(50));

@@ -135,6 +135,7 @@ struct PhaseData {
   double toon_lookahead_ms = -1;  // as the toon events report it: L plus the cage filter's
   std::vector<double> pose_delay_ms, toon_delay_ms, added_ms;
   std::vector<double> hop_ms[kPoseHopCount];
+  nlohmann::json daemon_monitor;  // /api/status "monitor" at the end of the phase
   std::vector<std::pair<double, double>> toon_by_time;  // (seconds into the phase, delay ms)
   std::map<int, int> pose_frame_offset;                 // detected frame - edge frame
   std::uint64_t pose_messages = 0, pose_gaps = 0, jpegs = 0, edges_expected = 0;
@@ -272,9 +273,11 @@ class Harness {
   }
 
   void sse_reader() {
-    // The harness's own wake-up is not the daemon's delay: like the daemon's SSE worker, the
-    // reader asks for a short scheduler slice (core/common/thread_priority.hpp).
-    toonstage::request_thread_slice(toonstage::kLatencyCriticalSlice);
+    // The harness's own wake-up is not the daemon's delay: the reader is scheduled like the
+    // daemon's SSE writer (core/common/thread_priority.hpp; SCHED_FIFO when allowed), so the
+    // client side adds as little as it can. The daemon's own packet -> socket figure is
+    // reported beside it.
+    toonstage::make_thread_latency_critical(10);
     while (!st_.stop) {
       httplib::Client cli(o_.host, o_.port);
       cli.set_tcp_nodelay(true);
@@ -468,6 +471,15 @@ class Harness {
       }
       std::fprintf(stderr, "phase %s: %.0f s\n", mode.c_str(), secs);
       std::this_thread::sleep_for(std::chrono::duration<double>(secs));
+      // The daemon's own view of the same phase: packet -> socket write (its last 4096
+      // deliveries), without this harness's wake-up and read.
+      httplib::Client cli(o_.host, o_.port);
+      cli.set_tcp_nodelay(true);
+      if (auto r = cli.Get("/api/status"); r && r->status == 200) {
+        const auto j = nlohmann::json::parse(r->body, nullptr, false);
+        std::lock_guard lock(st_.mutex);
+        if (j.is_object() && j.contains("monitor")) st_.phases.back().daemon_monitor = j["monitor"];
+      }
     }
     {
       std::lock_guard lock(st_.mutex);
@@ -541,6 +553,7 @@ class Harness {
       for (std::size_t k = 0; k < kPoseHopCount; ++k)
         hops.push_back({{"hop", kPoseHops[k]}, {"ms", to_json(summarise(ph.hop_ms[k]))}});
       p["pose_added_hops"] = hops;
+      p["daemon_monitor"] = ph.daemon_monitor;
       out["phases"].push_back(p);
       std::printf(
           "%-6s L=%6.1f ms | pose capture->client p50 %6.1f p99 %6.1f p99.9 %6.1f ms (n=%zu) | "
@@ -551,6 +564,16 @@ class Harness {
           ph.mode.c_str(), ph.lookahead_ms, pose.p50, pose.p99, pose.p999, pose.n, added.p50,
           added.p99, added.p999, added.n, toon.p50, toon.p99, toon.p999, toon_L, tb.p50, tb.p99,
           toon.n, static_cast<unsigned long long>(ph.pose_gaps));
+      if (ph.daemon_monitor.contains("pose_packet_to_socket")) {
+        const auto& a = ph.daemon_monitor["pose_packet_to_socket"];
+        const auto& b = ph.daemon_monitor["toon_due_to_socket"];
+        std::printf(
+            "    daemon: pose packet -> socket p50 %.3f p99 %.3f p99.9 %.3f ms (n=%llu) | toon "
+            "capture+L -> socket p50 %.1f p99 %.1f ms (n=%llu)\n",
+            a.value("p50_ms", 0.0), a.value("p99_ms", 0.0), a.value("p999_ms", 0.0),
+            a.value("count", 0ull), b.value("p50_ms", 0.0), b.value("p99_ms", 0.0),
+            b.value("count", 0ull));
+      }
       for (std::size_t k = 0; k < kPoseHopCount; ++k) {
         const Summary h = summarise(ph.hop_ms[k]);
         std::printf("    hop %-72s p50 %.3f p99 %.3f p99.9 %.3f ms\n", kPoseHops[k], h.p50, h.p99,
