@@ -112,6 +112,7 @@ void BM_DepthMaps_20k_x4(benchmark::State& state) {
   const int w = static_cast<int>(state.range(0)), h = w * 3 / 4;
   tr::ToonRenderer r(w, h);
   const auto cams = stage_cameras(640, 480);
+  (void)r.render_depth(mesh, cams[0]);  // a new context compiles its shaders on the first draw
   for (auto _ : state)
     for (const auto& c : cams) benchmark::DoNotOptimize(r.render_depth(mesh, c).data);
 }
