@@ -10,7 +10,6 @@
 #include <fstream>
 
 #include "core/common/log.hpp"
-#include "core/common/thread_priority.hpp"
 #include "core/common/version.hpp"
 #include "firmware-host/daemon/auth.hpp"
 #include "firmware-host/daemon/config.hpp"
@@ -121,8 +120,6 @@ int run_daemon(const DaemonOptions& options) {
   ro.max_seconds = config.recorder.max_seconds;
   Recorder recorder(ro);
 
-  // Before any device or stage thread starts: they read it as they start.
-  set_latency_critical_priority(config.pipeline.realtime_priority);
   Pipeline pipeline(config, &params);
   OscSender osc;
   pipeline.set_osc(&osc);

@@ -342,6 +342,9 @@ Status Pipeline::start() {
     impl_->parents.push_back(j.parent);
   }
 
+  // Before any device or stage thread starts: the latency-critical ones read it as they start
+  // (the hub's receive thread, ts-pose, the SSE writer).
+  set_latency_critical_priority(config_.pipeline.realtime_priority);
   // The devices, through the drivers' factory.
   StageDevices::Options dopt;
   dopt.realtime = options_.realtime;
