@@ -163,6 +163,9 @@ take_stop() { curl -s --max-time 30 -X POST "${auth[@]}" -d '' "$base/api/takes/
 
 # Warm-up: the pipeline's queues, the renderer and the allocator settle before the baseline.
 warmup=$(( seconds / 10 )); [ "$warmup" -lt 20 ] && warmup=20; [ "$warmup" -gt 60 ] && warmup=60
+# The first hub unplug/replug (at 30 s) happens inside the warm-up too: the reconnect path's
+# first-time allocations (a new transport, its buffers) belong to the baseline, not to growth.
+[ "${fault_state[hub_unplug]:-}" = injected ] && [ "$warmup" -lt 34 ] && warmup=34
 echo "== soak: ${seconds}s on $base (pid $dpid), warm-up ${warmup}s, work dir $work"
 # One take is recorded during the warm-up too, so the recorder's buffers (video encoder, writers)
 # are part of the baseline rather than counted as growth.

@@ -2,7 +2,7 @@
 # Builds toonstage and runs every test, from nothing on a fresh Debian 12 machine (as root):
 #   1. installs the Debian packages it needs (scripts/install-deps.sh, idempotent);
 #   2. Release build, the whole CTest suite (unit, sim, network, browser, data, e2e), then the
-#      60 s soak of the daemon with faults injected (scripts/soak.sh);
+#      90 s soak of the daemon with faults injected (scripts/soak.sh);
 #   3. ASan+UBSan build, the unit tests of the parsers and numeric core under the sanitizers;
 #   4. (hardening) a 20 s libFuzzer smoke of every fuzz target (scripts/fuzz.sh, clang build in
 #      build/fuzz). Opt-in: TOONSTAGE_TSAN=1 a ThreadSanitizer build of the threaded
@@ -23,8 +23,8 @@ echo "== tests (release)"
 ctest --test-dir build/release --output-on-failure -j "$jobs" --timeout 600
 if [ "${TOONSTAGE_SKIP_SOAK:-0}" != 1 ]; then
   # 60 s of the release daemon on the simulated stage with every fault kind injected.
-  echo "== soak (60 s, release build)"
-  bash scripts/soak.sh -t 60 -b build/release
+  echo "== soak (90 s, release build)"
+  bash scripts/soak.sh -t 90 -b build/release
 fi
 
 if [ "${TOONSTAGE_SKIP_SANITIZERS:-0}" != 1 ]; then
