@@ -172,15 +172,8 @@ int run_daemon(const DaemonOptions& options) {
             {"requests", c.requests},           {"unauthorized", c.unauthorized}};
         // The daemon's whole share of a pose's delay beyond L, up to the client's socket: from
         // the marker packet's receipt to the SSE write; and a toon frame's beyond its lookahead.
-        const auto lat = [](const LatencySummary& s) {
-          return nlohmann::json{{"count", s.count},
-                                {"p50_ms", s.p50_ms},
-                                {"p99_ms", s.p99_ms},
-                                {"p999_ms", s.p999_ms},
-                                {"max_ms", s.max_ms}};
-        };
-        j["monitor"]["pose_packet_to_socket"] = lat(monitor->event_write_latency());
-        j["monitor"]["toon_due_to_socket"] = lat(monitor->toon_write_latency());
+        j["monitor"]["pose_packet_to_socket"] = to_json(monitor->event_write_latency());
+        j["monitor"]["toon_due_to_socket"] = to_json(monitor->toon_write_latency());
       }
       return j;
     };
@@ -199,18 +192,10 @@ int run_daemon(const DaemonOptions& options) {
         m += "# HELP toonstage_socket_latency_seconds Marker packet receipt to the pose event "
              "written to a client's socket; toon frame capture + lookahead to its last byte "
              "written.\n# TYPE toonstage_socket_latency_seconds summary\n";
-        const auto summary = [&m](const char* path, const LatencySummary& s) {
-          for (const auto& [q, v] :
-               {std::pair{"0.5", s.p50_ms}, {"0.99", s.p99_ms}, {"0.999", s.p999_ms}})
-            m += std::string("toonstage_socket_latency_seconds{path=\"") + path + "\",quantile=\"" +
-                 q + "\"} " + std::to_string(v * 1e-3) + "\n";
-          m += std::string("toonstage_socket_latency_seconds_sum{path=\"") + path + "\"} " +
-               std::to_string(s.sum_s) + "\n";
-          m += std::string("toonstage_socket_latency_seconds_count{path=\"") + path + "\"} " +
-               std::to_string(s.count) + "\n";
-        };
-        summary("pose", monitor->event_write_latency());
-        summary("toon", monitor->toon_write_latency());
+        m += prometheus_summary("toonstage_socket_latency_seconds", "path=\"pose\"",
+                                monitor->event_write_latency());
+        m += prometheus_summary("toonstage_socket_latency_seconds", "path=\"toon\"",
+                                monitor->toon_write_latency());
         m += "# HELP toonstage_http_unauthorized_total Requests refused for a bad token.\n"
              "# TYPE toonstage_http_unauthorized_total counter\n";
         m += "toonstage_http_unauthorized_total " + std::to_string(c.unauthorized) + "\n";

@@ -1,6 +1,7 @@
 #include "firmware-host/daemon/latency_stats.hpp"
 
 #include <algorithm>
+#include <sstream>
 
 namespace toonstage::host {
 
@@ -46,6 +47,24 @@ void LatencyStats::reset() {
   next_ = filled_ = 0;
   count_ = 0;
   sum_ns_ = 0;
+}
+
+nlohmann::json to_json(const LatencySummary& s) {
+  return {{"count", s.count},
+          {"p50_ms", s.p50_ms},
+          {"p99_ms", s.p99_ms},
+          {"p999_ms", s.p999_ms},
+          {"max_ms", s.max_ms}};
+}
+
+std::string prometheus_summary(const std::string& metric, const std::string& labels,
+                               const LatencySummary& s) {
+  std::ostringstream m;
+  for (const auto& [q, v] : {std::pair{"0.5", s.p50_ms}, {"0.99", s.p99_ms}, {"0.999", s.p999_ms}})
+    m << metric << "{" << labels << ",quantile=\"" << q << "\"} " << v * 1e-3 << "\n";
+  m << metric << "_sum{" << labels << "} " << s.sum_s << "\n";
+  m << metric << "_count{" << labels << "} " << s.count << "\n";
+  return m.str();
 }
 
 }  // namespace toonstage::host

@@ -1,6 +1,8 @@
 #pragma once
 // Per-stage timing: a fixed window of the most recent samples (nanoseconds) with p50/p99/p99.9,
 // plus a lifetime count and sum for Prometheus. Fixed storage, one short lock per sample.
+#include <nlohmann/json.hpp>
+
 #include <cstdint>
 #include <mutex>
 #include <string>
@@ -30,5 +32,13 @@ class LatencyStats {
   std::uint64_t count_ = 0;
   long double sum_ns_ = 0;
 };
+
+// {"count", "p50_ms", "p99_ms", "p999_ms", "max_ms"}: how /api/status shows a summary.
+nlohmann::json to_json(const LatencySummary& s);
+
+// The Prometheus summary lines of one series: `metric{labels,quantile="0.5"} seconds` for
+// p50/p99/p99.9, then `_sum` and `_count` (HELP/TYPE are the caller's).
+std::string prometheus_summary(const std::string& metric, const std::string& labels,
+                               const LatencySummary& s);
 
 }  // namespace toonstage::host

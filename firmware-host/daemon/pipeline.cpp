@@ -1196,8 +1196,9 @@ nlohmann::json Pipeline::status() const {
   j["drops"] = total_drops();
   nlohmann::json stages = nlohmann::json::array();
   auto sjson = [](const std::string& n, const LatencySummary& s) {
-    return nlohmann::json{{"name", n},          {"count", s.count},     {"p50_ms", s.p50_ms},
-                          {"p99_ms", s.p99_ms}, {"p999_ms", s.p999_ms}, {"max_ms", s.max_ms}};
+    nlohmann::json j = to_json(s);
+    j["name"] = n;
+    return j;
   };
   for (const auto& n : kStages) stages.push_back(sjson(n, impl_->stage_stats.at(n)->summary()));
   stages.push_back(sjson("capture_to_sent", impl_->capture_to_sent.summary()));
@@ -1213,11 +1214,7 @@ std::string Pipeline::metrics() const {
   m << "# HELP toonstage_stage_seconds Per-stage processing time (window quantiles).\n"
        "# TYPE toonstage_stage_seconds summary\n";
   auto summary = [&](const std::string& metric, const std::string& label, const LatencySummary& s) {
-    for (const auto& [q, v] :
-         {std::pair{"0.5", s.p50_ms}, {"0.99", s.p99_ms}, {"0.999", s.p999_ms}})
-      m << metric << "{" << label << ",quantile=\"" << q << "\"} " << v * 1e-3 << "\n";
-    m << metric << "_sum{" << label << "} " << s.sum_s << "\n";
-    m << metric << "_count{" << label << "} " << s.count << "\n";
+    m << prometheus_summary(metric, label, s);
   };
   for (const auto& n : kStages)
     summary("toonstage_stage_seconds", "stage=\"" + n + "\"", impl_->stage_stats.at(n)->summary());
