@@ -2,7 +2,7 @@
 # CI, the device GPU on a stage box), photo-real and depth renders for simulated cameras and
 # visibility, toon maps, frame encoding.
 toonstage_library(toonstage_core_render
-  SOURCES egl_context.cpp toon_map.cpp toon_renderer.cpp frame_encode.cpp
+  SOURCES egl_context.cpp outline_edges.cpp toon_map.cpp toon_renderer.cpp frame_encode.cpp
   DEPS toonstage_core_appearance toonstage_core_surface toonstage_core_common
        opencv_core opencv_imgproc opencv_imgcodecs
   PRIVATE_DEPS PkgConfig::EGL PkgConfig::GLESV2)

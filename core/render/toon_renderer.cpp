@@ -6,11 +6,13 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <vector>
 
 #include "core/common/error.hpp"
 #include "core/common/log.hpp"
 #include "core/render/egl_context.hpp"
+#include "core/render/outline_edges.hpp"
 
 namespace toonstage::render {
 
@@ -20,8 +22,10 @@ namespace {
 
 // Shared vertex stage: OpenCV projection (K, R, t and the 12-coefficient distortion model of
 // cv::projectPoints) per vertex. Image row v goes to NDC y = 2(v+0.5)/H - 1 *without* a flip, so
-// glReadPixels returns rows top-down as OpenCV stores them.
-constexpr const char* kVertexShader = R"(#version 300 es
+// glReadPixels returns rows top-down as OpenCV stores them. With ENCODE_COLOUR defined the
+// colour is sRGB-encoded here, per vertex, and interpolated encoded (the toon pass: a pow per
+// vertex instead of per pixel, about 1 ms of a 720p frame on llvmpipe); without it, linear.
+constexpr const char* kVertexShader = R"(
 layout(location = 0) in vec3 a_pos;
 layout(location = 1) in vec3 a_nrm;
 layout(location = 2) in vec3 a_col;
@@ -39,7 +43,11 @@ void main() {
   vec3 Y = u_R * a_pos + u_t;
   v_cam = Y;
   v_nrm = a_nrm;
+#ifdef ENCODE_COLOUR
+  v_col = srgb(a_col);
+#else
   v_col = a_col;
+#endif
   float z = Y.z;
   vec2 clip_xy;
   if (u_distorted != 0 && z > 0.5 * u_nf.x) {
@@ -72,8 +80,9 @@ vec3 srgb(vec3 c) {
 }
 )";
 
-// Geometry pass of the toon render: tau into attachment 0 (as BGRA bytes), the facet normal and
-// camera depth into attachment 1 for the outline pass.
+// Geometry pass of the toon render: tau straight into the output over the background
+// (attachment 0, BGRA bytes, alpha 1 = figure), the facet normal and camera depth into
+// attachment 1 for the outline pass.
 constexpr const char* kToonFragment = R"(
 in vec3 v_nrm;
 in vec3 v_col;
@@ -89,7 +98,7 @@ void main() {
   float d = clamp(dot(n, u_light), 0.0, 1.0);
   int k = min(int(d * float(u_levels)), u_levels - 1);
   vec3 toon = texelFetch(u_toon, ivec2(k, 0), 0).rgb;
-  vec3 tau = (1.0 - u_beta) * toon + u_beta * srgb(v_col);
+  vec3 tau = (1.0 - u_beta) * toon + u_beta * v_col;
   o_colour = vec4(tau.bgr, 1.0);
   vec3 fn = cross(dFdx(v_cam), dFdy(v_cam));
   float len = length(fn);
@@ -97,14 +106,13 @@ void main() {
 }
 )";
 
-// Outline + composite: a pixel is outline when one of the tap offsets (4 axis taps at the
-// outline radius; diagonals from radius 2, a half-radius ring from radius 3: the fewest that
-// leave no gaps, as each tap is a texture fetch per pixel on llvmpipe) disagrees on coverage,
-// jumps in depth or turns the facet normal past the crease angle. Only the figure's screen box is
-// drawn (scissor); elsewhere the background stays.
+// Outline: a pixel is outline when one of the tap offsets (4 axis taps at the outline radius;
+// diagonals from radius 2, a half-radius ring from radius 3: the fewest that leave no gaps, as
+// each tap is a texture fetch per pixel on llvmpipe) disagrees on coverage, jumps in depth or
+// turns the facet normal past the crease angle; other pixels keep the figure or background.
+// Drawn over bands around the candidate mesh edges, or over the figure's screen box (scissor).
 constexpr const char* kOutlineFragment = R"(
 uniform highp sampler2D u_geom;
-uniform sampler2D u_colour;
 uniform ivec2 u_taps[16];
 uniform int u_tap_count;
 uniform float u_cos_crease;
@@ -126,9 +134,8 @@ void main() {
       break;
     }
   }
-  if (edge) { o = vec4(u_outline, 1.0); return; }
-  if (!in_c) discard;
-  o = vec4(texelFetch(u_colour, p, 0).rgb, 1.0);
+  if (!edge) discard;
+  o = vec4(u_outline, 1.0);
 }
 )";
 
@@ -165,12 +172,25 @@ void main() {
 }
 )";
 
+// Bands around the outline's candidate edges, given in output pixels (OpenCV convention: the
+// centre of pixel (u, v) at (u, v)).
+constexpr const char* kBandVertex = R"(#version 300 es
+layout(location = 0) in vec2 a_px;
+uniform vec2 u_size;
+void main() { gl_Position = vec4(2.0 * (a_px + 0.5) / u_size - 1.0, 0.0, 1.0); }
+)";
+
 constexpr const char* kBackgroundFragment = R"(
 in vec2 v_uv;
 uniform sampler2D u_image;
 out vec4 o;
 void main() { o = vec4(texture(u_image, v_uv).rgb, 0.0); }
 )";
+
+std::string vertex_source(bool encode_colour) {
+  return std::string("#version 300 es\n") + (encode_colour ? "#define ENCODE_COLOUR\n" : "") +
+         kSrgb + kVertexShader;
+}
 
 std::string fragment_source(const char* body) {
   return std::string("#version 300 es\nprecision highp float;\nprecision highp int;\n") + kSrgb +
@@ -267,9 +287,9 @@ struct ToonRenderer::Impl {
   bool toon_uploaded = false;
 
   Program toon, colour, depth;
-  GLuint outline = 0, background = 0;
-  GLuint vao = 0, vbo = 0, ibo = 0, screen_vao = 0;
-  GLuint fbo_geom = 0, tex_colour = 0, tex_geom = 0, rb_depth_geom = 0;
+  GLuint outline = 0, band_outline = 0, background = 0;
+  GLuint vao = 0, vbo = 0, ibo = 0, screen_vao = 0, band_vao = 0, band_vbo = 0;
+  GLuint fbo_toon = 0, tex_geom = 0;  // tex_out + tex_geom + rb_depth_out
   GLuint fbo_out = 0, tex_out = 0, rb_depth_out = 0;
   GLuint fbo_depth = 0, tex_depth = 0, rb_depth_depth = 0;
   GLuint tex_toon = 0, tex_background = 0;
@@ -280,6 +300,13 @@ struct ToonRenderer::Impl {
   std::vector<float> vertex_data;
   std::vector<unsigned> index_data;
   cv::Mat readback;
+
+  // Outline candidates: edge adjacency of cached_F, the vertices on screen in the last upload
+  // (valid when `screen_uv_ok`), and the band triangles drawn around the candidates.
+  std::optional<OutlineEdges> outline_edges;
+  Eigen::MatrixXd screen_uv;
+  bool screen_uv_ok = false;
+  std::vector<float> band_data;
 
   // Screen box of the figure in the last upload, in output pixels (for the outline scissor).
   int box_x0 = 0, box_y0 = 0, box_x1 = 0, box_y1 = 0;
@@ -299,30 +326,23 @@ struct ToonRenderer::Impl {
                             reinterpret_cast<const void*>(a * 3 * sizeof(float)));
     }
     glBindVertexArray(0);
+    glGenVertexArrays(1, &band_vao);
+    glGenBuffers(1, &band_vbo);
+    glBindVertexArray(band_vao);
+    glBindBuffer(GL_ARRAY_BUFFER, band_vbo);
+    glEnableVertexAttribArray(0);
+    glVertexAttribPointer(0, 2, GL_FLOAT, GL_FALSE, 2 * sizeof(float), nullptr);
+    glBindVertexArray(0);
 
-    toon.id = link(kVertexShader, fragment_source(kToonFragment));
-    colour.id = link(kVertexShader, fragment_source(kColourFragment));
-    depth.id = link(kVertexShader, fragment_source(kDepthFragment));
+    toon.id = link(vertex_source(true), fragment_source(kToonFragment));
+    colour.id = link(vertex_source(false), fragment_source(kColourFragment));
+    depth.id = link(vertex_source(false), fragment_source(kDepthFragment));
     for (Program* p : {&toon, &colour, &depth}) p->bind_camera_uniforms();
     outline = link(kScreenVertex, fragment_source(kOutlineFragment));
+    band_outline = link(kBandVertex, fragment_source(kOutlineFragment));
     background = link(kScreenVertex, fragment_source(kBackgroundFragment));
 
-    // Geometry targets of the toon pass.
-    tex_colour = make_texture(GL_RGBA8, W, H, GL_RGBA, GL_UNSIGNED_BYTE);
-    tex_geom = make_texture(GL_RGBA16F, W, H, GL_RGBA, GL_HALF_FLOAT);
-    glGenRenderbuffers(1, &rb_depth_geom);
-    glBindRenderbuffer(GL_RENDERBUFFER, rb_depth_geom);
-    glRenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT24, W, H);
-    glGenFramebuffers(1, &fbo_geom);
-    glBindFramebuffer(GL_FRAMEBUFFER, fbo_geom);
-    glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, tex_colour, 0);
-    glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT1, GL_TEXTURE_2D, tex_geom, 0);
-    glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, rb_depth_geom);
-    const GLenum bufs[2] = {GL_COLOR_ATTACHMENT0, GL_COLOR_ATTACHMENT1};
-    glDrawBuffers(2, bufs);
-    require_complete("toon geometry (RGBA8 + RGBA16F; needs EXT_color_buffer_float)");
-
-    // Output target (background, composite, photo-real colour).
+    // Output target (background, photo-real colour, outlines).
     tex_out = make_texture(GL_RGBA8, W, H, GL_RGBA, GL_UNSIGNED_BYTE);
     glGenRenderbuffers(1, &rb_depth_out);
     glBindRenderbuffer(GL_RENDERBUFFER, rb_depth_out);
@@ -332,6 +352,17 @@ struct ToonRenderer::Impl {
     glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, tex_out, 0);
     glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, rb_depth_out);
     require_complete("output (RGBA8)");
+
+    // Geometry pass of the toon render: the output plus the normal/depth target.
+    tex_geom = make_texture(GL_RGBA16F, W, H, GL_RGBA, GL_HALF_FLOAT);
+    glGenFramebuffers(1, &fbo_toon);
+    glBindFramebuffer(GL_FRAMEBUFFER, fbo_toon);
+    glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, tex_out, 0);
+    glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT1, GL_TEXTURE_2D, tex_geom, 0);
+    glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, rb_depth_out);
+    const GLenum bufs[2] = {GL_COLOR_ATTACHMENT0, GL_COLOR_ATTACHMENT1};
+    glDrawBuffers(2, bufs);
+    require_complete("toon geometry (RGBA8 + RGBA16F; needs EXT_color_buffer_float)");
 
     // Depth-map target.
     tex_depth = make_texture(GL_R32F, W, H, GL_RED, GL_FLOAT);
@@ -369,17 +400,18 @@ struct ToonRenderer::Impl {
     } catch (const Error&) {
       return;
     }
-    for (GLuint p : {toon.id, colour.id, depth.id, outline, background}) glDeleteProgram(p);
-    const GLuint tex[] = {tex_colour, tex_geom, tex_out, tex_depth, tex_toon, tex_background};
-    glDeleteTextures(6, tex);
-    const GLuint rbs[] = {rb_depth_geom, rb_depth_out, rb_depth_depth};
-    glDeleteRenderbuffers(3, rbs);
-    const GLuint fbos[] = {fbo_geom, fbo_out, fbo_depth};
+    for (GLuint p : {toon.id, colour.id, depth.id, outline, band_outline, background})
+      glDeleteProgram(p);
+    const GLuint tex[] = {tex_geom, tex_out, tex_depth, tex_toon, tex_background};
+    glDeleteTextures(5, tex);
+    const GLuint rbs[] = {rb_depth_out, rb_depth_depth};
+    glDeleteRenderbuffers(2, rbs);
+    const GLuint fbos[] = {fbo_toon, fbo_out, fbo_depth};
     glDeleteFramebuffers(3, fbos);
-    const GLuint bufs[] = {vbo, ibo};
-    glDeleteBuffers(2, bufs);
-    const GLuint vaos[] = {vao, screen_vao};
-    glDeleteVertexArrays(2, vaos);
+    const GLuint bufs[] = {vbo, ibo, band_vbo};
+    glDeleteBuffers(3, bufs);
+    const GLuint vaos[] = {vao, screen_vao, band_vao};
+    glDeleteVertexArrays(3, vaos);
   }
 
   void require_complete(const char* what) {
@@ -420,6 +452,7 @@ struct ToonRenderer::Impl {
                    index_data.data(), GL_STATIC_DRAW);
       index_count = static_cast<GLsizei>(index_data.size());
       cached_F = mesh.F;
+      outline_edges.reset();  // rebuilt by the next toon render that needs it
     } else if (mesh.F.size() > 0 && mesh.F.maxCoeff() >= n) {
       throw Error("render: mesh F indexes a vertex outside 0.." + std::to_string(n - 1));
     }
@@ -429,6 +462,7 @@ struct ToonRenderer::Impl {
     vertex_data.resize(static_cast<std::size_t>(n) * 9);
     double zmin = std::numeric_limits<double>::infinity(), zmax = -zmin;
     double umin = zmin, umax = -zmin, vmin = zmin, vmax = -zmin;
+    screen_uv.resize(n, 2);
     const cv::Matx33d& R = cam.R;
     const double sx = static_cast<double>(W) / cam.width, sy = static_cast<double>(H) / cam.height;
     const double fx = cam.K(0, 0) * sx, fy = cam.K(1, 1) * sy;
@@ -449,6 +483,7 @@ struct ToonRenderer::Impl {
         const double v = fy * (R(1, 0) * X + R(1, 1) * Y + R(1, 2) * Z + cam.t[1]) / z + cy;
         umin = std::min(umin, u), umax = std::max(umax, u);
         vmin = std::min(vmin, v), vmax = std::max(vmax, v);
+        screen_uv(i, 0) = u, screen_uv(i, 1) = v;
       }
     }
     glBindBuffer(GL_ARRAY_BUFFER, vbo);
@@ -458,6 +493,16 @@ struct ToonRenderer::Impl {
     near_z = std::max(1e-2, 0.9 * zmin);
     far_z = std::max(near_z * 1.01, 1.1 * zmax);
     if (!std::isfinite(far_z) || !std::isfinite(near_z)) near_z = 0.01, far_z = 100.0;
+    // The outline bands need every vertex on screen as drawn: in front of the near plane (so no
+    // triangle is clipped), and through a lens model the vertex shader has (no sensor tilt).
+    const auto d14 = cam.distortion14();
+    screen_uv_ok = n > 0 && zmin > near_z && std::isfinite(zmax) && d14[12] == 0 && d14[13] == 0;
+    if (screen_uv_ok && cam.has_distortion()) {
+      Eigen::MatrixXd uv;
+      cam.project(mesh.V, uv);
+      screen_uv.col(0) = (uv.col(0).array() + 0.5) * sx - 0.5;
+      screen_uv.col(1) = (uv.col(1).array() + 0.5) * sy - 0.5;
+    }
     // The screen box is exact for a pinhole camera; with lens distortion (or geometry behind the
     // camera) use the whole frame.
     if (cam.has_distortion() || zmin <= 1e-9 || !std::isfinite(umin)) {
@@ -526,6 +571,84 @@ struct ToonRenderer::Impl {
     glUniform1i(glGetUniformLocation(background, "u_image"), 0);
     glBindVertexArray(screen_vao);
     glDrawArrays(GL_TRIANGLES, 0, 3);
+    glBindVertexArray(0);
+  }
+
+  // Taps of the outline test for a line `width_px` wide (see kOutlineFragment), as x, y pairs.
+  static std::vector<GLint> outline_taps(double width_px) {
+    const double r = 0.5 * width_px;
+    std::vector<GLint> taps;
+    auto add = [&](double dx, double dy) {
+      taps.push_back(static_cast<GLint>(std::lround(dx)));
+      taps.push_back(static_cast<GLint>(std::lround(dy)));
+    };
+    if (r <= 0) return taps;
+    const double a = std::max(1.0, r);
+    add(a, 0), add(-a, 0), add(0, a), add(0, -a);
+    if (r >= 2) {
+      const double d = a * 0.7071;
+      add(d, d), add(-d, d), add(d, -d), add(-d, -d);
+    }
+    if (r >= 3) {
+      const double h = 0.5 * a, d = h * 0.7071;
+      add(h, 0), add(-h, 0), add(0, h), add(0, -h), add(d, d), add(-d, d), add(d, -d), add(-d, -d);
+    }
+    return taps;
+  }
+
+  // Two triangles per band rectangle, in output pixel coordinates (a pixel's centre at its
+  // index): the rectangle's edges lie on pixel boundaries.
+  void build_bands(const std::vector<PixelRect>& rects) {
+    band_data.clear();
+    band_data.reserve(rects.size() * 12);
+    for (const PixelRect& r : rects) {
+      const float x0 = static_cast<float>(r.x0) - 0.5f, x1 = static_cast<float>(r.x1) - 0.5f;
+      const float y0 = static_cast<float>(r.y0) - 0.5f, y1 = static_cast<float>(r.y1) - 0.5f;
+      band_data.insert(band_data.end(), {x0, y0, x1, y0, x1, y1, x0, y0, x1, y1, x0, y1});
+    }
+  }
+
+  void draw_outline(const surface::TriMesh& mesh, const ToonParams& p) {
+    const std::vector<GLint> taps = outline_taps(p.outline_width_px);
+    const auto tap_count = static_cast<GLsizei>(taps.size() / 2);
+    const bool bands = p.outline_search == OutlineSearch::kMeshEdges && screen_uv_ok;
+    const GLuint prog = bands ? band_outline : outline;
+    glBindFramebuffer(GL_FRAMEBUFFER, fbo_out);
+    glDisable(GL_DEPTH_TEST);
+    glUseProgram(prog);
+    glActiveTexture(GL_TEXTURE0);
+    glBindTexture(GL_TEXTURE_2D, tex_geom);
+    glUniform1i(glGetUniformLocation(prog, "u_geom"), 0);
+    if (tap_count > 0) glUniform2iv(glGetUniformLocation(prog, "u_taps"), tap_count, taps.data());
+    glUniform1i(glGetUniformLocation(prog, "u_tap_count"), tap_count);
+    glUniform1f(glGetUniformLocation(prog, "u_cos_crease"),
+                static_cast<float>(std::cos(p.crease_angle_deg * CV_PI / 180.0)));
+    glUniform1f(glGetUniformLocation(prog, "u_depth_jump"), static_cast<float>(p.depth_jump));
+    glUniform3f(glGetUniformLocation(prog, "u_outline"), p.outline_rgb[2] / 255.f,
+                p.outline_rgb[1] / 255.f, p.outline_rgb[0] / 255.f);
+    if (bands) {
+      if (!outline_edges) outline_edges.emplace(cached_F);
+      double longest = 0;
+      for (GLsizei i = 0; i < tap_count; ++i)
+        longest = std::max(longest, std::hypot(taps[2 * i], taps[2 * i + 1]));
+      // A marked pixel has a tap across a candidate edge, so it lies within the longest tap of
+      // it; half a pixel more for the float arithmetic of both rasterisations.
+      build_bands(band_rectangles(outline_edges->candidates(mesh.V, screen_uv, p.crease_angle_deg),
+                                  screen_uv, longest + 0.5, W, H));
+      glUniform2f(glGetUniformLocation(prog, "u_size"), static_cast<float>(W),
+                  static_cast<float>(H));
+      glBindBuffer(GL_ARRAY_BUFFER, band_vbo);
+      glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(band_data.size() * sizeof(float)),
+                   band_data.data(), GL_STREAM_DRAW);
+      glBindVertexArray(band_vao);
+      glDrawArrays(GL_TRIANGLES, 0, static_cast<GLsizei>(band_data.size() / 2));
+    } else {
+      glEnable(GL_SCISSOR_TEST);
+      glScissor(box_x0, box_y0, box_x1 - box_x0, box_y1 - box_y0);
+      glBindVertexArray(screen_vao);
+      glDrawArrays(GL_TRIANGLES, 0, 3);
+      glDisable(GL_SCISSOR_TEST);
+    }
     glBindVertexArray(0);
   }
 
@@ -620,14 +743,11 @@ cv::Mat ToonRenderer::render_toon(const surface::TriMesh& mesh, const appearance
   const ToonParams& p = m.params;
   m.upload_mesh(mesh, camera);
 
-  // 1. Geometry: tau and (facet normal, depth) for the figure.
-  glBindFramebuffer(GL_FRAMEBUFFER, m.fbo_geom);
-  glViewport(0, 0, m.W, m.H);
-  glDisable(GL_SCISSOR_TEST);
+  // 1. Background into the output, then the figure over it: tau, and (facet normal, depth).
+  m.draw_background(background, p.background_rgb);
+  glBindFramebuffer(GL_FRAMEBUFFER, m.fbo_toon);
   const float zero[4] = {0, 0, 0, 0};
-  glClearBufferfv(GL_COLOR, 0, zero);
-  glClearBufferfv(GL_COLOR, 1, zero);  // w = 0: no surface
-  glClearBufferfi(GL_DEPTH_STENCIL, 0, 1.0f, 0);
+  glClearBufferfv(GL_COLOR, 1, zero);  // w = 0: no surface (the depth was cleared with the output)
   glEnable(GL_DEPTH_TEST);
   glDepthFunc(GL_LESS);
   glUseProgram(m.toon.id);
@@ -642,49 +762,8 @@ cv::Mat ToonRenderer::render_toon(const surface::TriMesh& mesh, const appearance
   glUniform1i(glGetUniformLocation(m.toon.id, "u_toon"), 0);
   m.draw_mesh();
 
-  // 2. Background, then outline + composite inside the figure's screen box.
-  m.draw_background(background, p.background_rgb);
-  glEnable(GL_SCISSOR_TEST);
-  glScissor(m.box_x0, m.box_y0, m.box_x1 - m.box_x0, m.box_y1 - m.box_y0);
-  glUseProgram(m.outline);
-  glActiveTexture(GL_TEXTURE0);
-  glBindTexture(GL_TEXTURE_2D, m.tex_geom);
-  glUniform1i(glGetUniformLocation(m.outline, "u_geom"), 0);
-  glActiveTexture(GL_TEXTURE1);
-  glBindTexture(GL_TEXTURE_2D, m.tex_colour);
-  glUniform1i(glGetUniformLocation(m.outline, "u_colour"), 1);
-  const double r = 0.5 * p.outline_width_px;
-  std::vector<GLint> taps;
-  auto add = [&](double dx, double dy) {
-    taps.push_back(static_cast<GLint>(std::lround(dx)));
-    taps.push_back(static_cast<GLint>(std::lround(dy)));
-  };
-  if (r > 0) {
-    const double a = std::max(1.0, r);
-    add(a, 0), add(-a, 0), add(0, a), add(0, -a);
-    if (r >= 2) {
-      const double d = a * 0.7071;
-      add(d, d), add(-d, d), add(d, -d), add(-d, -d);
-    }
-    if (r >= 3) {
-      const double h = 0.5 * a, d = h * 0.7071;
-      add(h, 0), add(-h, 0), add(0, h), add(0, -h), add(d, d), add(-d, d), add(d, -d), add(-d, -d);
-    }
-  }
-  const GLsizei tap_count = static_cast<GLsizei>(taps.size() / 2);
-  if (tap_count > 0)
-    glUniform2iv(glGetUniformLocation(m.outline, "u_taps"), tap_count, taps.data());
-  glUniform1i(glGetUniformLocation(m.outline, "u_tap_count"), tap_count);
-  glUniform1f(glGetUniformLocation(m.outline, "u_cos_crease"),
-              static_cast<float>(std::cos(p.crease_angle_deg * CV_PI / 180.0)));
-  glUniform1f(glGetUniformLocation(m.outline, "u_depth_jump"), static_cast<float>(p.depth_jump));
-  glUniform3f(glGetUniformLocation(m.outline, "u_outline"), p.outline_rgb[2] / 255.f,
-              p.outline_rgb[1] / 255.f, p.outline_rgb[0] / 255.f);
-  glBindVertexArray(m.screen_vao);
-  glDrawArrays(GL_TRIANGLES, 0, 3);
-  glBindVertexArray(0);
-  glDisable(GL_SCISSOR_TEST);
-  glActiveTexture(GL_TEXTURE0);
+  // 2. Outlines over the output, where the normal/depth target shows a discontinuity.
+  if (p.outline_width_px > 0 && m.index_count > 0) m.draw_outline(mesh, p);
   check_gl("render_toon");
   return m.read_output(mask);
 }

@@ -6,7 +6,7 @@
 // (TriMesh::C, linear RGB, shown sRGB-encoded) interpolated over the triangle, one directional
 // light, and thick outlines at silhouettes, depth discontinuities and creases found in a
 // screen-space pass over normals and depth (cheaper on llvmpipe than an inverted hull: it costs
-// pixels, not triangles).
+// pixels, not triangles), run only near the mesh edges where a line can appear.
 //
 // Projection follows the appearance::Camera exactly (pinhole K, R, t and its lens distortion,
 // applied per vertex), so a render is registered with that camera's real frames and with
@@ -33,6 +33,13 @@ namespace toonstage::render {
 // keeps every view readable) or fixed in the world.
 enum class LightSpace { kCamera, kWorld };
 
+// Where the outline test runs. kMeshEdges: in thin bands around the mesh edges where an outline
+// can appear (contours, boundaries, creases; see outline_edges.hpp), several times cheaper on a
+// software rasteriser. kEveryPixel: at every pixel of the figure's screen box, which also finds
+// lines where parts of the surface intersect. Frames the edge bands cannot serve (geometry at
+// or behind the near plane, a tilted-sensor lens model) are searched at every pixel.
+enum class OutlineSearch { kMeshEdges, kEveryPixel };
+
 struct ToonParams {
   double beta = 0.0;  // [0, 1]: 0 = pure toon map, 1 = pure video colour
   ToonMap toon_map = default_toon_map();
@@ -44,6 +51,7 @@ struct ToonParams {
   double crease_angle_deg = 55.0;  // facet-normal jump that draws a crease line
   double depth_jump = 0.06;        // relative depth step (of the nearer depth) that draws a line
   cv::Vec3b outline_rgb{0, 0, 0};
+  OutlineSearch outline_search = OutlineSearch::kMeshEdges;
   cv::Vec3b background_rgb{255, 255, 255};  // used when no background frame is given
 };
 

@@ -182,16 +182,23 @@ void BM_Baseline_ColourRender_720p(benchmark::State& state) {
 }
 BENCHMARK(BM_Baseline_ColourRender_720p)->Arg(6000)->Arg(20000)->Unit(benchmark::kMillisecond);
 
+// Arg 1: where the outline test runs, 0 = bands around the candidate mesh edges (the default),
+// 1 = every pixel of the figure's box (the baseline), 2 = no outline.
 void BM_ToonRender_720p(benchmark::State& state) {
   const auto& mesh = performer(static_cast<int>(state.range(0))).mesh;
   auto& r = monitor_renderer();
   tr::ToonParams p;
   p.beta = 0.4;
+  p.outline_search =
+      state.range(1) == 1 ? tr::OutlineSearch::kEveryPixel : tr::OutlineSearch::kMeshEdges;
+  if (state.range(1) == 2) p.outline_width_px = 0;
   r.set_params(p);
   for (auto _ : state) benchmark::DoNotOptimize(r.render_toon(mesh, monitor_camera()).data);
   state.counters["vertices"] = mesh.vertex_count();
 }
-BENCHMARK(BM_ToonRender_720p)->Arg(6000)->Arg(20000)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ToonRender_720p)
+    ->ArgsProduct({{6000, 20000}, {0, 1, 2}})
+    ->Unit(benchmark::kMillisecond);
 
 void BM_Jpeg_720p(benchmark::State& state) {
   const auto& mesh = performer(6000).mesh;
