@@ -1,5 +1,5 @@
 toonstage_test(toonstage_render_tests
-  SOURCES toon_renderer_test.cpp toon_map_test.cpp frame_encode_test.cpp
+  SOURCES toon_renderer_test.cpp toon_map_test.cpp frame_encode_test.cpp outline_edges_test.cpp
   DEPS toonstage_core_render
   LABELS unit)
 
@@ -14,3 +14,10 @@ toonstage_test(toonstage_render_golden_tests
   SOURCES golden_test.cpp
   DEPS toonstage_core_render toonstage_sim_performer
   LABELS sim)
+
+# The outline searched around candidate mesh edges against the every-pixel search, on the sphere,
+# the simulated performer and (when ../shared/data is present) the MakeHuman base mesh.
+toonstage_test(toonstage_render_outline_search_tests
+  SOURCES outline_search_test.cpp
+  DEPS toonstage_core_render toonstage_sim_performer
+  LABELS sim data)
