@@ -1,6 +1,7 @@
 #include "core/render/toon_renderer.hpp"
 
 #include <GLES3/gl3.h>
+#include <Eigen/Geometry>
 #include <opencv2/imgproc.hpp>
 
 #include <array>
@@ -304,6 +305,7 @@ struct ToonRenderer::Impl {
   // Outline candidates: edge adjacency of cached_F, the vertices on screen in the last upload
   // (valid when `screen_uv_ok`), and the band triangles drawn around the candidates.
   std::optional<OutlineEdges> outline_edges;
+  GLenum cull_front_face = 0;  // GL_CW / GL_CCW: cull the other winding; 0: cull nothing
   Eigen::MatrixXd screen_uv;
   bool screen_uv_ok = false;
   std::vector<float> band_data;
@@ -452,7 +454,22 @@ struct ToonRenderer::Impl {
                    index_data.data(), GL_STATIC_DRAW);
       index_count = static_cast<GLsizei>(index_data.size());
       cached_F = mesh.F;
-      outline_edges.reset();  // rebuilt by the next toon render that needs it
+      outline_edges.emplace(mesh.F);
+      // A closed, consistently wound mesh hides its back faces from any camera outside it, so
+      // they are culled (on llvmpipe each triangle costs set-up and rasterisation even when the
+      // depth test rejects all of its pixels). Which winding is front on screen follows from
+      // the sign of the enclosed volume; image rows run down, so outward counter-clockwise
+      // faces are clockwise in window coordinates.
+      cull_front_face = 0;
+      if (outline_edges->closed()) {
+        double volume6 = 0;
+        for (Eigen::Index f = 0; f < mesh.F.rows(); ++f) {
+          const Eigen::Vector3d a = mesh.V.row(mesh.F(f, 0)), b = mesh.V.row(mesh.F(f, 1)),
+                                c = mesh.V.row(mesh.F(f, 2));
+          volume6 += a.dot(b.cross(c));
+        }
+        if (volume6 != 0 && std::isfinite(volume6)) cull_front_face = volume6 > 0 ? GL_CW : GL_CCW;
+      }
     } else if (mesh.F.size() > 0 && mesh.F.maxCoeff() >= n) {
       throw Error("render: mesh F indexes a vertex outside 0.." + std::to_string(n - 1));
     }
@@ -538,9 +555,15 @@ struct ToonRenderer::Impl {
 
   void draw_mesh() {
     if (index_count == 0) return;
+    if (cull_front_face != 0) {
+      glEnable(GL_CULL_FACE);
+      glCullFace(GL_BACK);
+      glFrontFace(cull_front_face);
+    }
     glBindVertexArray(vao);
     glDrawElements(GL_TRIANGLES, index_count, GL_UNSIGNED_INT, nullptr);
     glBindVertexArray(0);
+    glDisable(GL_CULL_FACE);
   }
 
   // Clears the output target to `rgb` (alpha 0) or draws the background frame over it.
@@ -611,7 +634,8 @@ struct ToonRenderer::Impl {
   void draw_outline(const surface::TriMesh& mesh, const ToonParams& p) {
     const std::vector<GLint> taps = outline_taps(p.outline_width_px);
     const auto tap_count = static_cast<GLsizei>(taps.size() / 2);
-    const bool bands = p.outline_search == OutlineSearch::kMeshEdges && screen_uv_ok;
+    const bool bands =
+        p.outline_search == OutlineSearch::kMeshEdges && screen_uv_ok && outline_edges.has_value();
     const GLuint prog = bands ? band_outline : outline;
     glBindFramebuffer(GL_FRAMEBUFFER, fbo_out);
     glDisable(GL_DEPTH_TEST);
@@ -627,7 +651,6 @@ struct ToonRenderer::Impl {
     glUniform3f(glGetUniformLocation(prog, "u_outline"), p.outline_rgb[2] / 255.f,
                 p.outline_rgb[1] / 255.f, p.outline_rgb[0] / 255.f);
     if (bands) {
-      if (!outline_edges) outline_edges.emplace(cached_F);
       double longest = 0;
       for (GLsizei i = 0; i < tap_count; ++i)
         longest = std::max(longest, std::hypot(taps[2 * i], taps[2 * i + 1]));

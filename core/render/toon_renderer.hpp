@@ -8,6 +8,11 @@
 // screen-space pass over normals and depth (cheaper on llvmpipe than an inverted hull: it costs
 // pixels, not triangles), run only near the mesh edges where a line can appear.
 //
+// A closed mesh with consistently wound faces (every edge shared by two faces running it in
+// opposite directions) has its back faces culled in every render: they are hidden from any
+// camera outside the mesh, and on llvmpipe drawing them cost 40 % of a frame. A camera inside
+// such a mesh sees through it; open or inconsistently wound meshes are drawn two-sided.
+//
 // Projection follows the appearance::Camera exactly (pinhole K, R, t and its lens distortion,
 // applied per vertex), so a render is registered with that camera's real frames and with
 // Camera::project(). A camera whose image size differs from the renderer's is scaled to it.

@@ -250,3 +250,63 @@ TEST(ToonMap, LevelsIndexAndFile) {
   EXPECT_EQ(tr::toon_level_index(m, 1.0), 4);
   EXPECT_EQ(tr::toon_level_index(m, 0.5), 2);
 }
+
+namespace {
+// `mesh` plus one triangle beside it, out of the camera's view at the same depth: the same image,
+// but no longer a closed mesh, so the renderer draws back faces too.
+toonstage::surface::TriMesh opened(toonstage::surface::TriMesh mesh, const ta::Camera& cam) {
+  const Eigen::Index n = mesh.V.rows();
+  const cv::Vec3d side = cam.R.t() * cv::Vec3d(1, 0, 0);
+  const Eigen::RowVector3d c = mesh.V.colwise().mean(), s(side[0], side[1], side[2]);
+  mesh.V.conservativeResize(n + 3, 3);
+  mesh.V.row(n) = c + 50 * s;
+  mesh.V.row(n + 1) = c + 51 * s;
+  mesh.V.row(n + 2) = c + 50 * s + Eigen::RowVector3d(0, 1, 0);
+  if (mesh.N.rows() == n) {
+    mesh.N.conservativeResize(n + 3, 3);
+    for (int k = 0; k < 3; ++k) mesh.N.row(n + k) << 0, 0, 1;
+  }
+  if (mesh.C.rows() == n) {
+    mesh.C.conservativeResize(n + 3, 3);
+    mesh.C.bottomRows(3).setConstant(0.5f);
+  }
+  const Eigen::Index f = mesh.F.rows();
+  mesh.F.conservativeResize(f + 1, 3);
+  mesh.F.row(f) << static_cast<int>(n), static_cast<int>(n + 1), static_cast<int>(n + 2);
+  return mesh;
+}
+}  // namespace
+
+// Back faces of a closed mesh are culled (a cost saving on llvmpipe): the frames must be the same
+// as with every face drawn, for either winding of the mesh.
+TEST(ToonRenderer, CullingBackFacesOfAClosedMeshChangesNoPixel) {
+  tr::ToonRenderer r(kW, kH);
+  auto mesh = uv_sphere(0.5, {0, 1, 0});
+  const auto cam = front_camera();
+  for (int winding = 0; winding < 2; ++winding) {
+    if (winding == 1) mesh.F.col(1).swap(mesh.F.col(2));  // inward-facing winding
+    tr::ToonParams p;
+    p.beta = 0.5;
+    cv::Mat mask_closed, mask_open;
+    const cv::Mat closed = r.render_toon(mesh, cam, p, {}, &mask_closed);
+    const cv::Mat open = r.render_toon(opened(mesh, cam), cam, p, {}, &mask_open);
+    EXPECT_GT(cv::countNonZero(mask_closed), 2000);
+    EXPECT_EQ(cv::countNonZero(mask_closed != mask_open), 0) << "winding " << winding;
+    cv::Mat diff;
+    cv::absdiff(closed, open, diff);
+    EXPECT_EQ(cv::countNonZero(diff.reshape(1)), 0) << "winding " << winding;
+    const cv::Mat d_closed = r.render_depth(mesh, cam),
+                  d_open = r.render_depth(opened(mesh, cam), cam);
+    // The depth maps agree but for the odd pixel by the contour where a back face seen almost
+    // edge-on wins the depth test by rounding when it is drawn (there, culling is the better).
+    int differ = 0;
+    for (int y = 0; y < kH; ++y)
+      for (int x = 0; x < kW; ++x) {
+        const float a = d_closed.at<float>(y, x), b = d_open.at<float>(y, x);
+        if (a == b) continue;
+        ++differ;
+        EXPECT_LT(std::abs(a - b), 0.01f) << x << "," << y << " winding " << winding;
+      }
+    EXPECT_LE(differ, 3) << "winding " << winding;
+  }
+}
