@@ -14,7 +14,7 @@
 namespace toonstage::appearance {
 
 cv::Mat rasterise_depth(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F, const Camera& camera,
-                        int width, int height, double near_z) {
+                        int width, int height, double near_z, surface::Closure closure) {
   if (width < 1 || height < 1 || width > 8192 || height > 8192)
     throw Error("rasterise_depth: size out of range");
   if (camera.width < 1 || camera.height < 1) throw Error("rasterise_depth: camera has no size");
@@ -41,6 +41,10 @@ cv::Mat rasterise_depth(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F, cons
     const double cx = uv(c, 0), cy = uv(c, 1);
     const double area = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax);
     if (!(std::abs(area) > 1e-12)) continue;  // degenerate or NaN
+    // Image rows run down: a face counter-clockwise seen from outside has negative area here.
+    if ((closure == surface::Closure::kOutward && area > 0) ||
+        (closure == surface::Closure::kInward && area < 0))
+      continue;
     const int x0 = std::max(0, static_cast<int>(std::ceil(std::min({ax, bx, cx}))));
     const int x1 = std::min(width - 1, static_cast<int>(std::floor(std::max({ax, bx, cx}))));
     const int y0 = std::max(0, static_cast<int>(std::ceil(std::min({ay, by, cy}))));
@@ -67,7 +71,7 @@ cv::Mat rasterise_depth(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F, cons
 
 std::vector<cv::Mat> rasterise_depths(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F,
                                       const std::vector<Camera>& cameras, double scale,
-                                      double near_z) {
+                                      double near_z, surface::Closure closure) {
   if (!(scale > 0 && scale <= 16)) throw Error("rasterise_depths: scale must be in (0, 16]");
   std::vector<cv::Mat> out(cameras.size());
   std::exception_ptr first_error;
@@ -80,7 +84,7 @@ std::vector<cv::Mat> rasterise_depths(const Eigen::MatrixXd& V, const Eigen::Mat
           try {
             out[static_cast<std::size_t>(l)] = rasterise_depth(
                 V, F, c, std::max(1, static_cast<int>(std::lround(c.width * scale))),
-                std::max(1, static_cast<int>(std::lround(c.height * scale))), near_z);
+                std::max(1, static_cast<int>(std::lround(c.height * scale))), near_z, closure);
           } catch (...) {
             std::lock_guard lock(error_mutex);
             if (!first_error) first_error = std::current_exception();

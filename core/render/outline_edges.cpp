@@ -7,12 +7,11 @@
 
 namespace toonstage::render {
 
-OutlineEdges::OutlineEdges(const Eigen::MatrixXi& F) : F_(F), closed_(F.rows() > 0) {
+OutlineEdges::OutlineEdges(const Eigen::MatrixXi& F) : F_(F) {
   // (min vertex, max vertex, face) per half-edge, sorted so that the faces of an edge are
   // neighbours.
   struct HalfEdge {
     int a, b, f;
-    bool forward;  // the face runs a -> b
   };
   std::vector<HalfEdge> half;
   half.reserve(static_cast<std::size_t>(F.rows()) * 3);
@@ -20,7 +19,7 @@ OutlineEdges::OutlineEdges(const Eigen::MatrixXi& F) : F_(F), closed_(F.rows() >
     for (int k = 0; k < 3; ++k) {
       const int u = F(f, k), v = F(f, (k + 1) % 3);
       if (u == v) continue;  // a collapsed edge draws nothing
-      half.push_back({std::min(u, v), std::max(u, v), static_cast<int>(f), u < v});
+      half.push_back({std::min(u, v), std::max(u, v), static_cast<int>(f)});
     }
   std::sort(half.begin(), half.end(), [](const HalfEdge& x, const HalfEdge& y) {
     return x.a != y.a ? x.a < y.a : (x.b != y.b ? x.b < y.b : x.f < y.f);
@@ -30,8 +29,6 @@ OutlineEdges::OutlineEdges(const Eigen::MatrixXi& F) : F_(F), closed_(F.rows() >
     while (j < half.size() && half[j].a == half[i].a && half[j].b == half[i].b) ++j;
     const std::size_t n = j - i;
     edges_.push_back({half[i].a, half[i].b, half[i].f, n >= 2 ? half[i + 1].f : -1, n <= 2});
-    // Closed and oriented: two faces on every edge, running it in opposite directions.
-    closed_ = closed_ && n == 2 && half[i].forward != half[i + 1].forward;
     i = j;
   }
 }

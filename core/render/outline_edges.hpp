@@ -50,10 +50,6 @@ class OutlineEdges {
 
   std::size_t edge_count() const { return edges_.size(); }
 
-  // True when every edge has exactly two faces that run it in opposite directions: the mesh
-  // bounds a solid with consistently wound faces, so from outside it its back faces are hidden.
-  bool closed() const { return closed_; }
-
   // How far below the crease angle an edge is still a candidate, in degrees.
   static constexpr double kCreaseMarginDeg = 5.0;
 
@@ -64,7 +60,6 @@ class OutlineEdges {
     bool manifold;  // false when more than two faces share it
   };
   Eigen::MatrixXi F_;
-  bool closed_;
   std::vector<Edge> edges_;
   std::vector<signed char> facing_;  // per face: +1, -1, 0 (degenerate on screen)
   std::vector<Eigen::Vector3d> normals_;

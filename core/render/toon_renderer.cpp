@@ -457,18 +457,12 @@ struct ToonRenderer::Impl {
       outline_edges.emplace(mesh.F);
       // A closed, consistently wound mesh hides its back faces from any camera outside it, so
       // they are culled (on llvmpipe each triangle costs set-up and rasterisation even when the
-      // depth test rejects all of its pixels). Which winding is front on screen follows from
-      // the sign of the enclosed volume; image rows run down, so outward counter-clockwise
-      // faces are clockwise in window coordinates.
-      cull_front_face = 0;
-      if (outline_edges->closed()) {
-        double volume6 = 0;
-        for (Eigen::Index f = 0; f < mesh.F.rows(); ++f) {
-          const Eigen::Vector3d a = mesh.V.row(mesh.F(f, 0)), b = mesh.V.row(mesh.F(f, 1)),
-                                c = mesh.V.row(mesh.F(f, 2));
-          volume6 += a.dot(b.cross(c));
-        }
-        if (volume6 != 0 && std::isfinite(volume6)) cull_front_face = volume6 > 0 ? GL_CW : GL_CCW;
+      // depth test rejects all of its pixels). Image rows run down, so faces counter-clockwise
+      // seen from outside are clockwise in window coordinates.
+      switch (surface::closure(mesh.V, mesh.F)) {
+        case surface::Closure::kOutward: cull_front_face = GL_CW; break;
+        case surface::Closure::kInward: cull_front_face = GL_CCW; break;
+        case surface::Closure::kOpen: cull_front_face = 0; break;
       }
     } else if (mesh.F.size() > 0 && mesh.F.maxCoeff() >= n) {
       throw Error("render: mesh F indexes a vertex outside 0.." + std::to_string(n - 1));

@@ -3,6 +3,8 @@
 #include <Eigen/Geometry>
 
 #include <algorithm>
+#include <cmath>
+#include <cstdint>
 
 namespace toonstage::surface {
 
@@ -37,6 +39,37 @@ std::vector<std::vector<int>> vertex_adjacency(const Eigen::MatrixXi& F, int ver
     row.erase(std::unique(row.begin(), row.end()), row.end());
   }
   return adj;
+}
+
+Closure closure(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) {
+  if (F.rows() == 0 || F.cols() != 3) return Closure::kOpen;
+  // Directed edges u -> v as 64-bit keys: closed and oriented when each occurs once and so does
+  // its reverse.
+  std::vector<std::uint64_t> directed;
+  directed.reserve(static_cast<std::size_t>(F.rows()) * 3);
+  auto key = [](int u, int v) {
+    return (static_cast<std::uint64_t>(static_cast<std::uint32_t>(u)) << 32) |
+           static_cast<std::uint32_t>(v);
+  };
+  for (Eigen::Index f = 0; f < F.rows(); ++f)
+    for (int k = 0; k < 3; ++k) {
+      const int u = F(f, k), v = F(f, (k + 1) % 3);
+      if (u < 0 || v < 0 || u >= V.rows() || v >= V.rows()) return Closure::kOpen;
+      if (u != v) directed.push_back(key(u, v));  // a collapsed edge bounds nothing
+    }
+  std::sort(directed.begin(), directed.end());
+  if (std::adjacent_find(directed.begin(), directed.end()) != directed.end()) return Closure::kOpen;
+  for (const std::uint64_t e : directed) {
+    const auto reverse = key(static_cast<int>(e & 0xffffffffu), static_cast<int>(e >> 32));
+    if (!std::binary_search(directed.begin(), directed.end(), reverse)) return Closure::kOpen;
+  }
+  double volume6 = 0;
+  for (Eigen::Index f = 0; f < F.rows(); ++f) {
+    const Eigen::Vector3d a = V.row(F(f, 0)), b = V.row(F(f, 1)), c = V.row(F(f, 2));
+    volume6 += a.dot(b.cross(c));
+  }
+  if (!(std::abs(volume6) > 0) || !std::isfinite(volume6)) return Closure::kOpen;
+  return volume6 > 0 ? Closure::kOutward : Closure::kInward;
 }
 
 Eigen::Matrix<double, 2, 3> bounds(const Eigen::MatrixXd& V) {

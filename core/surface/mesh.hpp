@@ -24,6 +24,14 @@ Eigen::MatrixXd vertex_normals(const Eigen::MatrixXd& V, const Eigen::MatrixXi& 
 // One-ring neighbours of every vertex (sorted, no duplicates).
 std::vector<std::vector<int>> vertex_adjacency(const Eigen::MatrixXi& F, int vertex_count);
 
+// Whether a mesh bounds a solid, and which way its faces wind. kOutward: every edge is run by
+// exactly two faces in opposite directions and the enclosed volume is positive (faces
+// counter-clockwise seen from outside); kInward: the same with negative volume. kOpen otherwise
+// (boundaries, non-manifold or inconsistently wound edges, no volume): back faces may be seen.
+// Renderers cull back faces of a closed mesh, hidden from any viewpoint outside it.
+enum class Closure { kOpen, kOutward, kInward };
+Closure closure(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F);
+
 // Axis-aligned bounds: row 0 min, row 1 max (2 by 3).
 Eigen::Matrix<double, 2, 3> bounds(const Eigen::MatrixXd& V);
 

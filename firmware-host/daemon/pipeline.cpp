@@ -926,6 +926,9 @@ void Pipeline::run_colour() {
   const auto usable = std::count_if(models.begin(), models.end(), [](const auto& m) { return m; });
   logger->info("projective colour from {} of {} cameras (calibrated), {} vertices", usable,
                models.size(), nv);
+  // Skinning keeps the topology and (for a closed template) the winding: back faces are culled
+  // from the visibility maps of every frame.
+  const surface::Closure closure = surface::closure(perf.mesh.V, perf.mesh.F);
   while (true) {
     auto item = impl_->q_colour.pop(200ms);
     if (!item) {
@@ -951,7 +954,7 @@ void Pipeline::run_colour() {
         // Visibility from a CPU z-buffer at half size: on llvmpipe 20x cheaper than GL depth
         // maps for the same decisions (docs/performance.md, Appearance).
         o.depth = appearance::rasterise_depth(V, perf.mesh.F, cam, std::max(1, cam.width / 2),
-                                              std::max(1, cam.height / 2));
+                                              std::max(1, cam.height / 2), 0.01, closure);
         views.push_back(std::move(o));
       }
       if (!views.empty()) {

@@ -345,3 +345,38 @@ TEST(DepthRaster, ParallelMapsEqualTheSerialOnes) {
                toonstage::Error);
   EXPECT_THROW(ta::rasterise_depths(perf.mesh.V, perf.mesh.F, cams, 0.0), toonstage::Error);
 }
+
+// Back-face culling of a closed mesh (the daemon's visibility maps) changes no visibility: the
+// maps agree with the two-sided ones but for rounding at the odd contour pixel, for either
+// winding, and an open mesh is never culled.
+TEST(DepthRaster, CullingBackFacesOfAClosedMeshKeepsTheMap) {
+  auto perf = performer();
+  ASSERT_EQ(toonstage::surface::closure(perf.mesh.V, perf.mesh.F),
+            toonstage::surface::Closure::kOutward);
+  const auto cams = ring_cameras(4);
+  for (int winding = 0; winding < 2; ++winding) {
+    if (winding == 1) perf.mesh.F.col(1).swap(perf.mesh.F.col(2));
+    const auto closure = toonstage::surface::closure(perf.mesh.V, perf.mesh.F);
+    EXPECT_EQ(closure, winding == 0 ? toonstage::surface::Closure::kOutward
+                                    : toonstage::surface::Closure::kInward);
+    for (const auto& cam : cams) {
+      const cv::Mat two_sided = ta::rasterise_depth(perf.mesh.V, perf.mesh.F, cam, 320, 240);
+      const cv::Mat culled =
+          ta::rasterise_depth(perf.mesh.V, perf.mesh.F, cam, 320, 240, 0.01, closure);
+      int differ = 0, covered = 0;
+      for (int y = 0; y < 240; ++y)
+        for (int x = 0; x < 320; ++x) {
+          const float a = two_sided.at<float>(y, x), b = culled.at<float>(y, x);
+          covered += std::isfinite(a);
+          if (a == b) continue;
+          ++differ;
+          EXPECT_LT(std::abs(a - b), 0.01f) << cam.name << " " << x << "," << y;
+        }
+      EXPECT_GT(covered, 2000) << cam.name;
+      EXPECT_LE(differ, covered / 500) << cam.name;
+    }
+  }
+  // A mesh with a face missing is open: nothing is culled.
+  const Eigen::MatrixXi open = perf.mesh.F.topRows(perf.mesh.F.rows() - 1);
+  EXPECT_EQ(toonstage::surface::closure(perf.mesh.V, open), toonstage::surface::Closure::kOpen);
+}

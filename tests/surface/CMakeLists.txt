@@ -19,7 +19,7 @@ toonstage_test(toonstage_cage_filter_tests
   DEPS toonstage_core_surface toonstage_sim_performer
   LABELS unit)
 toonstage_test(toonstage_mesh_io_tests
-  SOURCES mesh_io_test.cpp
+  SOURCES mesh_io_test.cpp mesh_test.cpp
   DEPS toonstage_core_surface toonstage_sim_performer
   LABELS unit data)
 toonstage_test(toonstage_retarget_tests

@@ -119,26 +119,35 @@ void BM_DepthMaps_20k_x4(benchmark::State& state) {
 BENCHMARK(BM_DepthMaps_20k_x4)->Arg(320)->Arg(640)->Unit(benchmark::kMillisecond);
 
 // The same visibility input from the CPU z-buffer (no GL context; the colour thread can run it).
+// Arg 1: 1 = back faces of the closed performer culled (as the daemon does), 0 = every face.
+toonstage::surface::Closure closure_arg(const benchmark::State& state,
+                                        const toonstage::surface::TriMesh& mesh) {
+  return state.range(1) ? toonstage::surface::closure(mesh.V, mesh.F)
+                        : toonstage::surface::Closure::kOpen;
+}
+
 void BM_CpuDepthMaps_20k_x4(benchmark::State& state) {
   const auto& mesh = performer(20000).mesh;
   const int w = static_cast<int>(state.range(0)), h = w * 3 / 4;
   const auto cams = stage_cameras(640, 480);
+  const auto closure = closure_arg(state, mesh);
   for (auto _ : state)
     for (const auto& c : cams)
-      benchmark::DoNotOptimize(ta::rasterise_depth(mesh.V, mesh.F, c, w, h).data);
+      benchmark::DoNotOptimize(ta::rasterise_depth(mesh.V, mesh.F, c, w, h, 0.01, closure).data);
 }
-BENCHMARK(BM_CpuDepthMaps_20k_x4)->Arg(320)->Arg(640)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_CpuDepthMaps_20k_x4)->ArgsProduct({{320, 640}, {0, 1}})->Unit(benchmark::kMillisecond);
 
 // The same four maps rasterised in parallel (rasterise_depths, OpenCV's pool): wall time.
 void BM_CpuDepthMapsParallel_20k_x4(benchmark::State& state) {
   const auto& mesh = performer(20000).mesh;
   const auto cams = stage_cameras(640, 480);
   const double scale = static_cast<double>(state.range(0)) / 640.0;
-  for (auto _ : state) benchmark::DoNotOptimize(ta::rasterise_depths(mesh.V, mesh.F, cams, scale));
+  const auto closure = closure_arg(state, mesh);
+  for (auto _ : state)
+    benchmark::DoNotOptimize(ta::rasterise_depths(mesh.V, mesh.F, cams, scale, 0.01, closure));
 }
 BENCHMARK(BM_CpuDepthMapsParallel_20k_x4)
-    ->Arg(320)
-    ->Arg(640)
+    ->ArgsProduct({{320, 640}, {0, 1}})
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);
 
@@ -221,7 +230,8 @@ void BM_ToonRenderJpeg_720p(benchmark::State& state) {
 BENCHMARK(BM_ToonRenderJpeg_720p)->Arg(6000)->Arg(20000)->Unit(benchmark::kMillisecond);
 
 // The whole figure for one frame, as the daemon does it: visibility depth maps (CPU
-// z-buffer, 4 x 320x240, of the 20k surface) and colour projection 20k x 4 (the colour thread),
+// z-buffer, 4 x 320x240, of the 20k surface, back faces culled) and colour projection 20k x 4 (the
+// colour thread),
 // and the toon render + JPEG of the 720p monitor frame of the 6k mesh (the render thread).
 // Arg 0: one after the other on one thread; Arg 1: the colour work on a second thread while
 // the render runs, as in the daemon (wall time until both are done).
@@ -234,9 +244,10 @@ void BM_AppearanceFrame(benchmark::State& state) {
   p.beta = 0.4;
   r.set_params(p);
   ta::ProjectiveColour acc(surface.vertex_count());
+  const auto closure = toonstage::surface::closure(surface.V, surface.F);
   std::vector<ta::CameraObservation> views = cap.views;
   auto colour = [&] {
-    const auto depths = ta::rasterise_depths(surface.V, surface.F, cap.cams, 0.5);
+    const auto depths = ta::rasterise_depths(surface.V, surface.F, cap.cams, 0.5, 0.01, closure);
     for (std::size_t l = 0; l < views.size(); ++l) views[l].depth = depths[l];
     benchmark::DoNotOptimize(acc.add_frame(surface.V, surface.N, views));
   };

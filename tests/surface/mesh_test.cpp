@@ -1,0 +1,59 @@
+// Mesh helpers of core/surface/mesh.hpp: closure and winding (the renderers' back-face culling).
+#include "core/surface/mesh.hpp"
+
+#include <gtest/gtest.h>
+
+#include "core/surface/mesh_io.hpp"
+#include "sim/performer/performer.hpp"
+#include "tests/support/test_data.hpp"
+
+namespace ts = toonstage::surface;
+
+namespace {
+
+// Unit cube, 12 triangles, counter-clockwise seen from outside.
+ts::TriMesh cube() {
+  ts::TriMesh m;
+  m.V.resize(8, 3);
+  for (int i = 0; i < 8; ++i) m.V.row(i) << (i & 1), (i >> 1) & 1, (i >> 2) & 1;
+  m.F.resize(12, 3);
+  m.F << 0, 2, 1, 1, 2, 3, 4, 5, 6, 5, 7, 6, 0, 1, 4, 1, 5, 4, 2, 6, 3, 3, 6, 7, 0, 4, 2, 2, 4, 6,
+      1, 3, 5, 3, 7, 5;
+  return m;
+}
+
+}  // namespace
+
+TEST(MeshClosure, ClosedMeshesAndTheirWinding) {
+  auto m = cube();
+  EXPECT_EQ(ts::closure(m.V, m.F), ts::Closure::kOutward);
+  m.F.col(1).swap(m.F.col(2));
+  EXPECT_EQ(ts::closure(m.V, m.F), ts::Closure::kInward);
+  const auto performer = toonstage::sim::make_performer();
+  EXPECT_EQ(ts::closure(performer.mesh.V, performer.mesh.F), ts::Closure::kOutward);
+}
+
+TEST(MeshClosure, OpenNonManifoldAndMixedWindingAreOpen) {
+  const auto m = cube();
+  EXPECT_EQ(ts::closure(m.V, m.F.topRows(11)), ts::Closure::kOpen);  // a hole
+  Eigen::MatrixXi flipped = m.F;
+  flipped.row(3) << flipped(3, 0), flipped(3, 2), flipped(3, 1);  // one face wound the other way
+  EXPECT_EQ(ts::closure(m.V, flipped), ts::Closure::kOpen);
+  Eigen::MatrixXi doubled(24, 3);
+  doubled << m.F, m.F;  // every edge run twice the same way
+  EXPECT_EQ(ts::closure(m.V, doubled), ts::Closure::kOpen);
+  Eigen::MatrixXi bad = m.F;
+  bad(0, 0) = 99;  // an index past #V
+  EXPECT_EQ(ts::closure(m.V, bad), ts::Closure::kOpen);
+  EXPECT_EQ(ts::closure(m.V, Eigen::MatrixXi()), ts::Closure::kOpen);
+  const Eigen::MatrixXd flat = Eigen::MatrixXd::Zero(8, 3);  // closed but no volume
+  EXPECT_EQ(ts::closure(flat, m.F), ts::Closure::kOpen);
+}
+
+// The MakeHuman base mesh has open boundaries (eyes, mouth, separate shells): drawn two-sided.
+TEST(MeshClosure, MakeHumanBaseMeshIsOpen) {
+  const auto file = toonstage::test::shared_data_file("mesh/makehuman_base.obj");
+  if (!file) GTEST_SKIP() << toonstage::test::skip_reason();
+  const auto mesh = ts::read_mesh(*file);
+  EXPECT_EQ(ts::closure(mesh.V, mesh.F), ts::Closure::kOpen);
+}
