@@ -1,7 +1,6 @@
 #include "core/render/toon_renderer.hpp"
 
 #include <GLES3/gl3.h>
-#include <Eigen/Geometry>
 #include <opencv2/imgproc.hpp>
 
 #include <array>
