@@ -16,23 +16,9 @@
 
 namespace tr = toonstage::render;
 namespace ta = toonstage::appearance;
+using toonstage::test::unit_cube;
 
 namespace {
-
-// Unit cube, 12 triangles, counter-clockwise seen from outside.
-toonstage::surface::TriMesh cube() {
-  toonstage::surface::TriMesh m;
-  m.V.resize(8, 3);
-  for (int i = 0; i < 8; ++i) m.V.row(i) << (i & 1), (i >> 1) & 1, (i >> 2) & 1;
-  m.F.resize(12, 3);
-  m.F << 0, 2, 1, 1, 2, 3,  // z = 0
-      4, 5, 6, 5, 7, 6,     // z = 1
-      0, 1, 4, 1, 5, 4,     // y = 0
-      2, 6, 3, 3, 6, 7,     // y = 1
-      0, 4, 2, 2, 4, 6,     // x = 0
-      1, 3, 5, 3, 7, 5;     // x = 1
-  return m;
-}
 
 std::set<std::pair<int, int>> as_set(const std::vector<std::array<int, 2>>& edges) {
   std::set<std::pair<int, int>> s;
@@ -49,7 +35,7 @@ Eigen::MatrixXd on_screen(const ta::Camera& cam, const Eigen::MatrixXd& V) {
 }  // namespace
 
 TEST(OutlineEdges, CubeGivesItsTwelveEdgesNotTheFaceDiagonals) {
-  const auto m = cube();
+  const auto m = unit_cube();
   tr::OutlineEdges edges(m.F);
   EXPECT_EQ(edges.edge_count(), 18u);
   const auto cam = ta::Camera::look_at("c", 640, 480, 40, {2.5, 2.0, 3.0}, {0.5, 0.5, 0.5});

@@ -1,5 +1,5 @@
 #pragma once
-// Small procedural meshes for the appearance and render tests (until, and besides, the
+// Small procedural meshes for the appearance, render and surface tests (until, and besides, the
 // simulated performer).
 #include <Eigen/Core>
 
@@ -49,6 +49,22 @@ inline surface::TriMesh uv_sphere(double radius, const Eigen::Vector3d& centre, 
           static_cast<float>(0.5 + 0.4 * n.z());
     }
   }
+  return m;
+}
+
+// Unit cube [0, 1]^3: vertex i at (i & 1, (i >> 1) & 1, (i >> 2) & 1), 12 triangles,
+// counter-clockwise seen from outside.
+inline surface::TriMesh unit_cube() {
+  surface::TriMesh m;
+  m.V.resize(8, 3);
+  for (int i = 0; i < 8; ++i) m.V.row(i) << (i & 1), (i >> 1) & 1, (i >> 2) & 1;
+  m.F.resize(12, 3);
+  m.F << 0, 2, 1, 1, 2, 3,  // z = 0
+      4, 5, 6, 5, 7, 6,     // z = 1
+      0, 1, 4, 1, 5, 4,     // y = 0
+      2, 6, 3, 3, 6, 7,     // y = 1
+      0, 4, 2, 2, 4, 6,     // x = 0
+      1, 3, 5, 3, 7, 5;     // x = 1
   return m;
 }
 

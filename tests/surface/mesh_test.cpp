@@ -5,27 +5,14 @@
 
 #include "core/surface/mesh_io.hpp"
 #include "sim/performer/performer.hpp"
+#include "tests/render/test_meshes.hpp"
 #include "tests/support/test_data.hpp"
 
 namespace ts = toonstage::surface;
-
-namespace {
-
-// Unit cube, 12 triangles, counter-clockwise seen from outside.
-ts::TriMesh cube() {
-  ts::TriMesh m;
-  m.V.resize(8, 3);
-  for (int i = 0; i < 8; ++i) m.V.row(i) << (i & 1), (i >> 1) & 1, (i >> 2) & 1;
-  m.F.resize(12, 3);
-  m.F << 0, 2, 1, 1, 2, 3, 4, 5, 6, 5, 7, 6, 0, 1, 4, 1, 5, 4, 2, 6, 3, 3, 6, 7, 0, 4, 2, 2, 4, 6,
-      1, 3, 5, 3, 7, 5;
-  return m;
-}
-
-}  // namespace
+using toonstage::test::unit_cube;
 
 TEST(MeshClosure, ClosedMeshesAndTheirWinding) {
-  auto m = cube();
+  auto m = unit_cube();
   EXPECT_EQ(ts::closure(m.V, m.F), ts::Closure::kOutward);
   m.F.col(1).swap(m.F.col(2));
   EXPECT_EQ(ts::closure(m.V, m.F), ts::Closure::kInward);
@@ -34,7 +21,7 @@ TEST(MeshClosure, ClosedMeshesAndTheirWinding) {
 }
 
 TEST(MeshClosure, OpenNonManifoldAndMixedWindingAreOpen) {
-  const auto m = cube();
+  const auto m = unit_cube();
   EXPECT_EQ(ts::closure(m.V, m.F.topRows(11)), ts::Closure::kOpen);  // a hole
   Eigen::MatrixXi flipped = m.F;
   flipped.row(3) << flipped(3, 0), flipped(3, 2), flipped(3, 1);  // one face wound the other way
