@@ -17,6 +17,7 @@
 #include "core/appearance/diffusion_contraction.hpp"
 #include "core/appearance/projective_colour.hpp"
 #include "core/render/frame_encode.hpp"
+#include "core/render/outline_edges.hpp"
 #include "core/render/toon_renderer.hpp"
 #include "sim/performer/performer.hpp"
 
@@ -208,6 +209,26 @@ void BM_ToonRender_720p(benchmark::State& state) {
 BENCHMARK(BM_ToonRender_720p)
     ->ArgsProduct({{6000, 20000}, {0, 1, 2}})
     ->Unit(benchmark::kMillisecond);
+
+// The CPU side of the banded outline for the monitor view: candidate edges of the 6k mesh
+// (contours, boundaries, creases) and the 8 px cells covering them, with their counts.
+void BM_OutlineCandidates_720p(benchmark::State& state) {
+  const auto& mesh = performer(6000).mesh;
+  Eigen::MatrixXd uv;
+  monitor_camera().project(mesh.V, uv);
+  tr::OutlineEdges edges(mesh.F);
+  std::size_t candidates = 0, rects = 0;
+  for (auto _ : state) {
+    const auto& c = edges.candidates(mesh.V, uv, tr::ToonParams{}.crease_angle_deg);
+    const auto r = tr::band_rectangles(c, uv, 2.5, 1280, 720);  // default 3 px line: taps of 2
+    candidates = c.size(), rects = r.size();
+    benchmark::DoNotOptimize(r.data());
+  }
+  state.counters["edges"] = static_cast<double>(edges.edge_count());
+  state.counters["candidates"] = static_cast<double>(candidates);
+  state.counters["cell_runs"] = static_cast<double>(rects);
+}
+BENCHMARK(BM_OutlineCandidates_720p)->Unit(benchmark::kMillisecond);
 
 void BM_Jpeg_720p(benchmark::State& state) {
   const auto& mesh = performer(6000).mesh;
