@@ -92,35 +92,36 @@ joints:
   - {joint: RightFingerBase, markers: [RWRF, RWRB]}
   - {joint: RThumb, markers: [RWRF, RWRB]}
   - {joint: RightHandIndex1, markers: [RFIF, RFIB]}
-hierarchy:                     # the CMU cgspeed joints, parents first (for marker-only input)
-  - {joint: Hips, parent: ~}
-  - {joint: LHipJoint, parent: Hips}
-  - {joint: LeftUpLeg, parent: LHipJoint}
-  - {joint: LeftLeg, parent: LeftUpLeg}
-  - {joint: LeftFoot, parent: LeftLeg}
-  - {joint: LeftToeBase, parent: LeftFoot}
-  - {joint: RHipJoint, parent: Hips}
-  - {joint: RightUpLeg, parent: RHipJoint}
-  - {joint: RightLeg, parent: RightUpLeg}
-  - {joint: RightFoot, parent: RightLeg}
-  - {joint: RightToeBase, parent: RightFoot}
-  - {joint: LowerBack, parent: Hips}
-  - {joint: Spine, parent: LowerBack}
-  - {joint: Spine1, parent: Spine}
-  - {joint: Neck, parent: Spine1}
-  - {joint: Neck1, parent: Neck}
-  - {joint: Head, parent: Neck1}
-  - {joint: LeftShoulder, parent: Spine1}
-  - {joint: LeftArm, parent: LeftShoulder}
-  - {joint: LeftForeArm, parent: LeftArm}
-  - {joint: LeftHand, parent: LeftForeArm}
-  - {joint: LeftFingerBase, parent: LeftHand}
-  - {joint: LeftHandIndex1, parent: LeftFingerBase}
-  - {joint: LThumb, parent: LeftHand}
-  - {joint: RightShoulder, parent: Spine1}
-  - {joint: RightArm, parent: RightShoulder}
-  - {joint: RightForeArm, parent: RightArm}
-  - {joint: RightHand, parent: RightForeArm}
-  - {joint: RightFingerBase, parent: RightHand}
-  - {joint: RightHandIndex1, parent: RightFingerBase}
-  - {joint: RThumb, parent: RightHand}
+hierarchy:                     # the CMU cgspeed joints, parents first (for marker-only input);
+# offsets: the cgspeed T-pose (02_04.bvh) in metres, the rest pose of the rotation solve
+  - {joint: Hips, parent: ~, offset: [0, 0, 0]}
+  - {joint: LHipJoint, parent: Hips, offset: [0, 0, 0]}
+  - {joint: LeftUpLeg, parent: LHipJoint, offset: [0.0935, -0.1018, 0.0353]}
+  - {joint: LeftLeg, parent: LeftUpLeg, offset: [0.1466, -0.4028, 0]}
+  - {joint: LeftFoot, parent: LeftLeg, offset: [0.1407, -0.3865, 0]}
+  - {joint: LeftToeBase, parent: LeftFoot, offset: [0.0111, -0.0306, 0.1211]}
+  - {joint: RHipJoint, parent: Hips, offset: [0, 0, 0]}
+  - {joint: RightUpLeg, parent: RHipJoint, offset: [-0.0909, -0.1018, 0.0353]}
+  - {joint: RightLeg, parent: RightUpLeg, offset: [-0.1465, -0.4024, 0]}
+  - {joint: RightFoot, parent: RightLeg, offset: [-0.1393, -0.3827, 0]}
+  - {joint: RightToeBase, parent: RightFoot, offset: [-0.013, -0.0357, 0.1204]}
+  - {joint: LowerBack, parent: Hips, offset: [0, 0, 0]}
+  - {joint: Spine, parent: LowerBack, offset: [0.0011, 0.116, -0.008]}
+  - {joint: Spine1, parent: Spine, offset: [0.0006, 0.1165, -0.0033]}
+  - {joint: Neck, parent: Spine1, offset: [0, 0, 0]}
+  - {joint: Neck1, parent: Neck, offset: [0.0004, 0.0885, 0.0084]}
+  - {joint: Head, parent: Neck1, offset: [0.0019, 0.0881, -0.0056]}
+  - {joint: LeftShoulder, parent: Spine1, offset: [0, 0, 0]}
+  - {joint: LeftArm, parent: LeftShoulder, offset: [0.1999, 0.051, -0.0098]}
+  - {joint: LeftForeArm, parent: LeftArm, offset: [0.2746, 0, 0]}
+  - {joint: LeftHand, parent: LeftForeArm, offset: [0.1894, 0, 0]}
+  - {joint: LeftFingerBase, parent: LeftHand, offset: [0, 0, 0]}
+  - {joint: LeftHandIndex1, parent: LeftFingerBase, offset: [0.0373, 0, 0]}
+  - {joint: LThumb, parent: LeftHand, offset: [0, 0, 0]}
+  - {joint: RightShoulder, parent: Spine1, offset: [0, 0, 0]}
+  - {joint: RightArm, parent: RightShoulder, offset: [-0.1974, 0.0429, -0.0184]}
+  - {joint: RightForeArm, parent: RightArm, offset: [-0.2837, 0, 0]}
+  - {joint: RightHand, parent: RightForeArm, offset: [-0.1899, 0, 0]}
+  - {joint: RightFingerBase, parent: RightHand, offset: [0, 0, 0]}
+  - {joint: RightHandIndex1, parent: RightFingerBase, offset: [-0.0412, 0, 0]}
+  - {joint: RThumb, parent: RightHand, offset: [0, 0, 0]}

@@ -12,11 +12,6 @@ namespace toonstage::filter {
 namespace {
 
 constexpr double kPi = std::numbers::pi;
-constexpr double kDeg = 180.0 / kPi;
-
-double wrap_near(double a, double ref) {
-  return a + 360.0 * std::round((ref - a) / 360.0);
-}
 
 Eigen::Matrix3d rotation_of(std::span<const double> frame, int first, const std::vector<int>& rot,
                             const std::vector<int>& axes) {
@@ -28,26 +23,6 @@ Eigen::Matrix3d rotation_of(std::span<const double> frame, int first, const std:
 }
 
 }  // namespace
-
-Eigen::Vector3d euler_nearest(const Eigen::Matrix3d& R, const int axes[3],
-                              const Eigen::Vector3d& reference) {
-  const Eigen::Vector3d e = R.eulerAngles(axes[0], axes[1], axes[2]) * kDeg;
-  // The other Tait–Bryan solution of the same rotation (R_a(α+π)R_b(π−β)R_c(γ+π) = R for any
-  // three distinct axes; the EulerNearest test checks all six orders).
-  const Eigen::Vector3d e2(e[0] + 180.0, 180.0 - e[1], e[2] + 180.0);
-  Eigen::Vector3d best = e;
-  double best_d = std::numeric_limits<double>::infinity();
-  for (const Eigen::Vector3d& c : {e, e2}) {
-    Eigen::Vector3d w;
-    for (int a = 0; a < 3; ++a) w[a] = wrap_near(c[a], reference[a]);
-    const double d = (w - reference).squaredNorm();
-    if (d < best_d) {
-      best_d = d;
-      best = w;
-    }
-  }
-  return best;
-}
 
 StreamingMotionFilter::StreamingMotionFilter(const motion::Skeleton& skeleton, double rate_hz,
                                              CartoonFilterParams params)
@@ -92,7 +67,7 @@ void StreamingMotionFilter::encode(std::span<const double> in, std::vector<doubl
     if (!m.rotvec) {
       for (int c : m.rotation) {
         double a = in[static_cast<std::size_t>(m.first_channel + c)];
-        if (have_prev_) a = wrap_near(a, prev_[s]);
+        if (have_prev_) a = motion::wrap_near(a, prev_[s]);
         sig[s] = prev_[s] = a;
         ++s;
       }
@@ -145,7 +120,7 @@ void StreamingMotionFilter::decode(std::span<const double> sig, std::span<const 
     if (!m.rotvec) {
       for (int c : m.rotation) {
         const auto ch = static_cast<std::size_t>(m.first_channel + c);
-        out[ch] = wrap_near(sig[s++], reference[ch]);
+        out[ch] = motion::wrap_near(sig[s++], reference[ch]);
       }
       continue;
     }

@@ -71,9 +71,7 @@ class StreamingMotionFilter {
 // The whole clip through StreamingMotionFilter (same output as streaming it).
 motion::MotionClip filter_motion(const motion::MotionClip& clip, const CartoonFilterParams& params);
 
-// Euler angles (degrees) for rotation matrix R in the order `axes` (R = R_a0·R_a1·R_a2, three
-// distinct axes), nearest to `reference` among the equivalent solutions.
-Eigen::Vector3d euler_nearest(const Eigen::Matrix3d& R, const int axes[3],
-                              const Eigen::Vector3d& reference);
+// Euler angles nearest a reference (core/motion/skeleton.hpp).
+using motion::euler_nearest;
 
 }  // namespace toonstage::filter

@@ -185,7 +185,7 @@ MarkerSet parse_marker_set(std::string_view yaml, const std::string& name) {
       const YAML::Node e = h[i];
       const std::string key = "hierarchy[" + std::to_string(i) + "]";
       if (!e.IsMap()) r.fail(e, key, "must be a mapping {joint, parent}");
-      r.known_keys(e, {"joint", "parent"}, key + ".");
+      r.known_keys(e, {"joint", "parent", "offset"}, key + ".");
       const std::string joint = r.str(e, "joint", key + ".joint");
       std::string parent;
       if (e["parent"] && !e["parent"].IsNull()) parent = r.str(e, "parent", key + ".parent");
@@ -195,6 +195,18 @@ MarkerSet parse_marker_set(std::string_view yaml, const std::string& name) {
       }
       if (!known.insert(joint).second) r.fail(e, key + ".joint", "joint listed twice");
       set.hierarchy.emplace_back(joint, parent);
+      if (const YAML::Node off = e["offset"]) {
+        if (!off.IsSequence() || off.size() != 3) r.fail(off, key + ".offset", "must be [x, y, z]");
+        if (set.rest_offsets.size() != i) {
+          r.fail(off, key + ".offset", "give an offset for every hierarchy joint or for none");
+        }
+        Eigen::Vector3d v;
+        for (int a = 0; a < 3; ++a)
+          v[a] = r.number(off[static_cast<std::size_t>(a)], key + ".offset");
+        set.rest_offsets.push_back(v);
+      } else if (!set.rest_offsets.empty()) {
+        r.fail(e, key + ".offset", "give an offset for every hierarchy joint or for none");
+      }
     }
   }
   return set;
@@ -242,6 +254,7 @@ MarkerBinding bind_marker_set(const MarkerSet& set, const Skeleton& skeleton,
   b.skeleton = &skeleton;
   b.max_gap_frames = set.max_gap_frames;
   const double scale = set.metres_per_unit / metres_per_skeleton_unit;
+  b.set_to_skeleton = scale;
   for (const auto& m : set.markers) {
     const int j = skeleton.find(m.joint);
     if (j < 0) {
@@ -315,6 +328,43 @@ std::vector<int> match_labels(const MarkerSet& set, const std::vector<std::strin
     out.push_back(k);
   }
   return out;
+}
+
+MarkerCoverage marker_coverage(const MarkerSet& set, const std::vector<int>& index) {
+  MarkerCoverage c;
+  std::vector<bool> have(set.markers.size(), false);
+  for (const int k : index)
+    if (k >= 0 && static_cast<std::size_t>(k) < have.size())
+      have[static_cast<std::size_t>(k)] = true;
+  for (std::size_t k = 0; k < have.size(); ++k) {
+    if (have[k])
+      ++c.found;
+    else
+      c.missing.push_back(set.markers[k].label);
+  }
+  const std::string root = set.hierarchy.empty() ? std::string() : set.hierarchy.front().first;
+  for (const auto& j : set.joints) {
+    int n = 0;
+    for (const auto& m : j.markers)
+      if (const int k = set.marker_index(m); k >= 0 && have[static_cast<std::size_t>(k)]) ++n;
+    const bool ok = n >= (j.fit == JointFit::kRigid ? 3 : 1);
+    c.solvable += ok ? 1 : 0;
+    if (j.joint == root || (root.empty() && &j == &set.joints.front())) c.root = c.root || ok;
+  }
+  return c;
+}
+
+std::string describe_coverage(const MarkerSet& set, const MarkerCoverage& c,
+                              std::size_t source_labels) {
+  std::string missing;
+  for (std::size_t i = 0; i < c.missing.size() && i < 12; ++i)
+    missing += (i ? ", " : "") + c.missing[i];
+  if (c.missing.size() > 12) missing += ", ...";
+  return "the set '" + set.name + "' solves " + std::to_string(c.solvable) + " of its " +
+         std::to_string(set.joints.size()) + " joints" + (c.root ? "" : ", not the root,") +
+         " from this source: " + std::to_string(c.found) + " of its " +
+         std::to_string(set.markers.size()) + " markers are among the source's " +
+         std::to_string(source_labels) + " labels (missing: " + missing + ")";
 }
 
 const char* to_string(JointState s) {

@@ -14,7 +14,11 @@
 //     - {joint: LeftLeg, markers: [LKNE, LKNM], weights: [1, 1]}      # fit: centroid (default)
 //   hierarchy:                    # optional: joint -> parent, parents first (root: parent ~)
 //     - {joint: Hips, parent: ~}
-//     - {joint: LHipJoint, parent: Hips}
+//     - {joint: LHipJoint, parent: Hips, offset: [0, 0, 0]}
+//   # offset (optional, all or none): the joint's rest position relative to its parent, in the
+//   # set's units, in the rest pose whose joint frames are world-aligned (the frame the marker
+//   # offsets are given in). It defines the rest pose of the rotation solve
+//   # (core/motion/marker_pose.hpp); bone lengths are calibrated from the take.
 //
 // The hierarchy lets marker-only input (a C3D file) be solved and written as a skeleton without
 // a reference BVH (skeleton_from_hierarchy()).
@@ -63,6 +67,9 @@ struct MarkerSet {
   std::vector<MarkerDef> markers;
   std::vector<JointSolveDef> joints;
   std::vector<std::pair<std::string, std::string>> hierarchy;  // (joint, parent or "")
+  // Per hierarchy entry: the rest offset from the parent (set units), or empty when the set
+  // gives none (the rest pose is then calibrated from the take).
+  std::vector<Eigen::Vector3d> rest_offsets;
 
   int marker_index(const std::string& label) const;  // -1 when absent
   std::vector<std::string> labels() const;
@@ -98,6 +105,7 @@ struct MarkerBinding {
   std::vector<SolveJoint> solve;  // joints that have markers
   int max_gap_frames = 30;
   std::vector<std::string> labels;
+  double set_to_skeleton = 1.0;  // set units -> skeleton units
 };
 
 // `metres_per_skeleton_unit`: 1 for a skeleton in metres, kCmuMetresPerUnit for CMU BVH files.
@@ -112,6 +120,25 @@ Eigen::MatrixX3d virtual_markers(const MarkerBinding& binding, std::span<const d
 // first, else ignoring a "Subject:" prefix (Vicon Nexus), padding and case; each set marker is
 // matched once.
 std::vector<int> match_labels(const MarkerSet& set, const std::vector<std::string>& labels);
+
+// How much of a set a source's labels can solve (a centroid joint needs one of its markers, a
+// rigid fit three). `index` is match_labels(set, labels).
+struct MarkerCoverage {
+  int found = 0;                     // set markers among the labels
+  int solvable = 0;                  // set joints the labels can solve
+  bool root = false;                 // the root among them
+  std::vector<std::string> missing;  // set marker labels not among the source's
+  // A set made for another lab's labels gives a collapsed figure: refuse it when the root or
+  // more than half of the set's joints cannot be solved.
+  bool usable(const MarkerSet& set) const {
+    return root && solvable * 2 >= static_cast<int>(set.joints.size());
+  }
+};
+MarkerCoverage marker_coverage(const MarkerSet& set, const std::vector<int>& index);
+// "the set 'S' solves N of its M joints [, not the root,] from this source: F of its K markers
+// are among the source's L labels (missing: A, B, ...)" — for the error that refuses a source.
+std::string describe_coverage(const MarkerSet& set, const MarkerCoverage& c,
+                              std::size_t source_labels);
 
 enum class JointState : std::uint8_t {
   kSolved,

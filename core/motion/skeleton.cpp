@@ -1,6 +1,8 @@
 #include "core/motion/skeleton.hpp"
 
 #include <cassert>
+#include <cmath>
+#include <limits>
 #include <numbers>
 #include <stdexcept>
 
@@ -80,6 +82,30 @@ void Skeleton::renumber_channels() {
     j.first_channel = channel_count_;
     channel_count_ += static_cast<int>(j.channels.size());
   }
+}
+
+double wrap_near(double a, double ref) {
+  return a + 360.0 * std::round((ref - a) / 360.0);
+}
+
+Eigen::Vector3d euler_nearest(const Eigen::Matrix3d& R, const int axes[3],
+                              const Eigen::Vector3d& reference) {
+  const Eigen::Vector3d e = R.eulerAngles(axes[0], axes[1], axes[2]) * (180.0 / std::numbers::pi);
+  // The other Tait–Bryan solution of the same rotation (R_a(α+π)R_b(π−β)R_c(γ+π) = R for any
+  // three distinct axes; the EulerNearest test checks all six orders).
+  const Eigen::Vector3d e2(e[0] + 180.0, 180.0 - e[1], e[2] + 180.0);
+  Eigen::Vector3d best = e;
+  double best_d = std::numeric_limits<double>::infinity();
+  for (const Eigen::Vector3d& c : {e, e2}) {
+    Eigen::Vector3d w;
+    for (int a = 0; a < 3; ++a) w[a] = wrap_near(c[a], reference[a]);
+    const double d = (w - reference).squaredNorm();
+    if (d < best_d) {
+      best_d = d;
+      best = w;
+    }
+  }
+  return best;
 }
 
 Eigen::Matrix3d axis_rotation(int axis, double degrees) {

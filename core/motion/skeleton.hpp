@@ -92,4 +92,13 @@ struct MotionClip {
 // Rotation about one axis by `degrees`.
 Eigen::Matrix3d axis_rotation(int axis, double degrees);
 
+// The angle a + k·360° (degrees) nearest to `reference`.
+double wrap_near(double a, double reference);
+
+// Euler angles (degrees) for rotation matrix R in the order `axes` (R = R_a0·R_a1·R_a2, three
+// distinct axes), nearest to `reference` among the equivalent solutions (both Tait–Bryan
+// solutions and their 360° shifts), so angle curves stay continuous.
+Eigen::Vector3d euler_nearest(const Eigen::Matrix3d& R, const int axes[3],
+                              const Eigen::Vector3d& reference);
+
 }  // namespace toonstage::motion

@@ -1,10 +1,12 @@
 // toonstage stretch: the skeletal squash-and-stretch of the paper's §3 over a whole clip.
 //   BVH in: rotations + root translation cartoon-filtered, end-effector/elongation/edit
 //           constraints, Laplacian solve; out: a BVH with position channels on every joint.
-//   C3D in: markers solved to joints with a marker set (default: the built-in CMU set) that has
-//           a hierarchy; joint positions cartoon-filtered, same solve; out: a positions BVH in the
-//           C3D's units.
-// Prints the per-clip statistics and the per-frame solve time.
+//   C3D in: markers solved frame by frame to a rotation skeleton with a marker set (default: the
+//           built-in CMU set) that has a hierarchy, then the same stylizer; out: the same kind of
+//           BVH, in the C3D's units.
+// One implementation: the stylizer (core/stretch/skeletal_stylizer.hpp) that toonstaged runs on
+// its live pose path, with the same defaults (StretchParams{}). Prints the per-clip statistics
+// and the per-frame cost.
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
@@ -27,20 +29,23 @@ namespace tf = toonstage::filter;
 
 namespace {
 
+// The defaults are the stylizer's own (the daemon's too).
+const ts::StretchParams kDefaults{};
+
 struct Options {
   std::string input;
   std::string output;
-  double sigma = 0.05;
-  double amplitude = 1.0;
-  double support = 3.0;
-  std::string mode = "review";
+  double sigma = kDefaults.filter.sigma_s;
+  double amplitude = kDefaults.filter.amplitude;
+  double support = kDefaults.filter.support_sigmas;
+  std::string mode = tf::to_string(kDefaults.filter.mode);
   std::string edits;
   std::string marker_set;
-  int smooth = 0;
+  int smooth = kDefaults.smooth_iterations;
   bool no_effectors = false;
-  double effector_weight = 1.0;
-  double elongation_gain = 0.0;
-  double elongation_clamp = 0.5;
+  double effector_weight = kDefaults.effectors.weight;
+  double elongation_gain = kDefaults.elongation.enabled ? kDefaults.elongation.gain : 0.0;
+  double elongation_clamp = kDefaults.elongation.clamp;
   bool free_root = false;
   int decimals = 6;
 };
@@ -51,16 +56,17 @@ std::string lower_ext(const fs::path& p) {
   return e;
 }
 
-void print_stats(const ts::StretchStats& s, int lookahead) {
+void print_stats(const ts::StretchStats& s) {
   std::printf("frames            %d\n", s.frames);
   std::printf("bone length ratio min %.4f  median %.4f  max %.4f\n", s.bone_ratio_min,
               s.bone_ratio_median, s.bone_ratio_max);
-  std::printf("constraint residual rms %.6g  max %.6g\n", s.residual_rms, s.residual_max);
+  std::printf("effector residual rms %.6g  max %.6g\n", s.residual_rms, s.residual_max);
   std::printf("root drift max    %.6g\n", s.root_drift_max);
-  std::printf("constraint sets   %d (factorisations %lld)\n", s.constraint_sets,
-              static_cast<long long>(s.factorisations));
-  std::printf("solve per frame   median %.2f us  p99 %.2f us\n", s.solve_us_median, s.solve_us_p99);
-  std::printf("filter lookahead  %d frames\n", lookahead);
+  std::printf("factorisations    %lld (failed solves %lld)\n",
+              static_cast<long long>(s.factorisations), static_cast<long long>(s.failed_solves));
+  std::printf("stylizer per frame median %.2f us  p99 %.2f us\n", s.frame_us_median,
+              s.frame_us_p99);
+  std::printf("lookahead         %d frames\n", s.lookahead_frames);
 }
 
 int run(const Options& o) {
@@ -71,7 +77,7 @@ int run(const Options& o) {
   p.filter.mode = o.mode == "live" ? tf::FilterMode::kLive : tf::FilterMode::kReview;
   p.effectors.enabled = !o.no_effectors;
   p.effectors.weight = o.effector_weight;
-  p.elongation.enabled = o.elongation_gain > 0.0;
+  p.elongation.enabled = o.elongation_gain > 0.0;  // 0 = off
   p.elongation.gain = o.elongation_gain;
   p.elongation.clamp = o.elongation_clamp;
   p.smooth_iterations = o.smooth;
@@ -87,20 +93,20 @@ int run(const Options& o) {
     mo::MotionClip filtered;
     const ts::StretchResult r = ts::stretch_clip(clip, p, &filtered);
     mo::write_bvh(o.output, ts::stretched_bvh(filtered, r), wo);
-    print_stats(r.stats, tf::lookahead_frames(p.filter, clip.rate()));
+    print_stats(r.stats);
   } else if (ext == ".c3d") {
     const mo::C3dFile c = mo::read_c3d(o.input);
     for (const auto& w : c.warnings) std::fprintf(stderr, "toonstage stretch: %s\n", w.c_str());
     const mo::MarkerSet set =
         o.marker_set.empty() ? mo::cmu31_marker_set() : mo::load_marker_set(o.marker_set);
     const ts::MarkerStretch m = ts::stretch_markers(c, set, p);
-    mo::write_bvh(o.output, ts::positions_bvh(m.skeleton, m.result.stretched, m.rate), wo);
+    mo::write_bvh(o.output, ts::stretched_bvh(m.filtered, m.result), wo);
     std::printf("markers matched   %d of %d (set '%s'), units %s\n", m.matched_labels,
                 c.point_count(), set.name.c_str(), c.units.c_str());
     if (m.held_joint_frames) {
       std::printf("joint-frames held %d (no marker of the joint)\n", m.held_joint_frames);
     }
-    print_stats(m.result.stats, tf::lookahead_frames(p.filter, c.rate));
+    print_stats(m.result.stats);
   } else {
     throw toonstage::Error(o.input + ": expected a .bvh or .c3d file");
   }
@@ -139,7 +145,8 @@ toonstage::cli::CommandRegistrar reg(
           ->capture_default_str()
           ->check(CLI::Range(1e-6, 1e6));
       sub.add_option("--elongation-gain", o->elongation_gain,
-                     "Automatic elongation gain, seconds (0 = off)")
+                     "Elongation along the bone driven by the joint's speed: gain, seconds (0 = "
+                     "off)")
           ->capture_default_str()
           ->check(CLI::Range(0.0, 10.0));
       sub.add_option("--elongation-clamp", o->elongation_clamp, "Maximum relative elongation")

@@ -1,5 +1,5 @@
 toonstage_test(toonstage_motion_tests
-  SOURCES skeleton_test.cpp bvh_test.cpp c3d_test.cpp marker_set_test.cpp
+  SOURCES skeleton_test.cpp bvh_test.cpp c3d_test.cpp marker_set_test.cpp marker_pose_test.cpp
   DEPS toonstage_core_motion
   LABELS unit)
 # The same readers on the real third-party files of ../shared/data (skipped when absent).

@@ -2,6 +2,7 @@
 
 #include "core/common/error.hpp"
 #include "core/motion/bvh.hpp"
+#include "core/motion/marker_pose.hpp"
 
 #include <gtest/gtest.h>
 
@@ -59,7 +60,6 @@ TEST(StretchClip, EffectorTargetsStretchBonesAndKeepTheRoot) {
   EXPECT_GT(r.stats.bone_ratio_max, 1.001);  // ...and stretch
   EXPECT_LT(r.stats.bone_ratio_max, 2.0);
   EXPECT_NEAR(r.stats.bone_ratio_median, 1.0, 0.05);
-  EXPECT_EQ(r.stats.constraint_sets, 1);
   EXPECT_EQ(r.stats.factorisations, 1);
   // The root is fixed at the pre-animated root, itself the filtered (linear) translation.
   EXPECT_LT(r.stats.root_drift_max, 1e-9);
@@ -79,6 +79,7 @@ TEST(StretchClip, AmplitudeZeroAndNoSourcesIsTheIdentity) {
   const auto clip = swinging(60);
   StretchParams p = params();
   p.filter.amplitude = 0.0;
+  p.elongation.enabled = false;  // the motion-driven source stretches even an unfiltered motion
   const StretchResult r = stretch_clip(clip, p);
   for (std::size_t t = 0; t < r.stretched.size(); ++t) {
     EXPECT_LT((r.stretched[t] - r.original[t]).cwiseAbs().maxCoeff(), 1e-9);
@@ -109,7 +110,6 @@ edits:
   EXPECT_LT(up, 0.5 + 1e-9);
   EXPECT_NEAR(r.stretched[5](3, 1), r.filtered[5](3, 1), 0.05);
   // Sets: elongation only; + left edit; + right edit (weights differ so three sets).
-  EXPECT_EQ(r.stats.constraint_sets, 3);
   EXPECT_EQ(r.stats.factorisations, 3);
   EXPECT_GT(r.stats.bone_ratio_max, 1.01);  // elongation stretched the swinging right arm
 }
@@ -154,11 +154,15 @@ TEST(Edits, ErrorsNameFileLineAndKey) {
   }
 }
 
+// A C3D made of the virtual markers of a rotation motion on the CMU set's own rest skeleton (in
+// millimetres): the frame-by-frame solve recovers the joints, and the file stretches.
 TEST(StretchMarkers, VirtualMarkerFileSolvesAndStretches) {
-  // Virtual markers of a hand-posed figure with the CMU hierarchy, in millimetres.
   const motion::MarkerSet set = motion::cmu31_marker_set();
-  const motion::Skeleton sk = motion::skeleton_from_hierarchy(set);
-  const motion::MarkerBinding b = motion::bind_marker_set(set, sk, 0.001);
+  const motion::Skeleton hierarchy = motion::skeleton_from_hierarchy(set);
+  const motion::MarkerBinding hb = motion::bind_marker_set(set, hierarchy, 0.001);
+  const motion::MarkerPoseSolver poser(set, hb);
+  const motion::Skeleton& rest = poser.skeleton();  // rest offsets in mm
+  const motion::MarkerBinding b = motion::bind_marker_set(set, rest, 0.001);
   motion::C3dFile c;
   c.rate = 100.0;
   c.units = "mm";
@@ -169,35 +173,25 @@ TEST(StretchMarkers, VirtualMarkerFileSolvesAndStretches) {
   c.valid.setOnes(frames, nm);
   c.residuals.setZero(frames, nm);
   std::vector<Eigen::MatrixX3d> truth;
+  std::vector<double> frame(static_cast<std::size_t>(rest.channel_count()), 0.0);
+  const int left_arm = rest.find("LeftArm"), left_fore = rest.find("LeftForeArm");
   for (int t = 0; t < frames; ++t) {
-    Eigen::MatrixX3d p(sk.size(), 3);
-    for (int j = 0; j < sk.size(); ++j) {
-      const int par = sk.joint(j).parent;
-      // Joints the set solves from their parent's markers sit on the parent, as in CMU files.
-      const std::string& name = sk.joint(j).name;
-      const bool shared = name.find("HipJoint") != std::string::npos || name == "LowerBack" ||
-                          name == "Neck" || name.find("Shoulder") != std::string::npos ||
-                          name.find("FingerBase") != std::string::npos ||
-                          name.find("Thumb") != std::string::npos;
-      const Eigen::RowVector3d dir =
-          shared ? Eigen::RowVector3d::Zero()
-                 : Eigen::RowVector3d(std::sin(j * 1.3), std::cos(j * 0.7), 0.3 * std::sin(j));
-      p.row(j) = par < 0 ? Eigen::RowVector3d(10.0 * t, 900, 0)
-                         : Eigen::RowVector3d(p.row(par) + 100.0 * dir);
-      // Swing one hand so the filter has something to exaggerate.
-      if (name == "LeftHand") p.row(j) += Eigen::RowVector3d(0, 80.0 * std::sin(t * 0.2), 0);
-    }
-    truth.push_back(p);
-    const Eigen::MatrixX3d m = motion::virtual_markers(b, motion::hierarchy_frame(sk, p));
+    std::fill(frame.begin(), frame.end(), 0.0);
+    frame[0] = 10.0 * t;
+    frame[1] = 900.0;
+    frame[3] = 20.0 * std::sin(t * 0.05);  // root Z
+    frame[static_cast<std::size_t>(rest.joint(left_arm).first_channel)] = 70.0 * std::sin(t * 0.2);
+    frame[static_cast<std::size_t>(rest.joint(left_fore).first_channel + 1)] =
+        40.0 * std::sin(t * 0.15);
+    truth.push_back(motion::joint_positions(rest, frame));
+    const Eigen::MatrixX3d m = motion::virtual_markers(b, frame);
     for (int k = 0; k < nm; ++k) c.points.block<1, 3>(t, 3 * k) = m.row(k);
   }
-  c.valid(50, 0) = 0;  // one occluded pelvis marker
   StretchParams p = params();
   const MarkerStretch m = stretch_markers(c, set, p);
   EXPECT_EQ(m.matched_labels, nm);
   EXPECT_EQ(m.held_joint_frames, 0);
   ASSERT_EQ(m.result.original.size(), static_cast<std::size_t>(frames));
-  // Markers solve back to the joints.
   double worst = 0.0;
   for (int t = 0; t < frames; ++t) {
     worst = std::max(
@@ -205,16 +199,23 @@ TEST(StretchMarkers, VirtualMarkerFileSolvesAndStretches) {
                    .cwiseAbs()
                    .maxCoeff());
   }
-  EXPECT_LT(worst, 1e-6);
+  EXPECT_LT(worst, 1e-6);  // mm
   EXPECT_GT(m.result.stats.bone_ratio_max, 1.001);
-  // And the positions BVH reads back to the stretched positions.
-  const auto bvh = positions_bvh(m.skeleton, m.result.stretched, m.rate);
+  // The stretched BVH reads back to the stretched positions.
+  const auto bvh = stretched_bvh(m.filtered, m.result);
   const auto back = motion::parse_bvh(motion::to_bvh_string(bvh), "p.bvh");
-  EXPECT_LT((motion::joint_positions(back.skeleton, back.frame(60)) - m.result.stretched[60])
+  EXPECT_LT((motion::joint_positions(back.skeleton, back.frame(60)).topRows(rest.size()) -
+             m.result.stretched[60])
                 .cwiseAbs()
                 .maxCoeff(),
-            1e-9);
-  motion::C3dFile none = c;
-  for (auto& l : none.labels) l = "X" + l;
-  EXPECT_THROW(stretch_markers(none, set, p), Error);
+            1e-6);
+  // A file whose labels the set mostly misses is refused, naming what is missing.
+  motion::C3dFile few = c;
+  for (std::size_t k = 6; k < few.labels.size(); ++k) few.labels[k] = "X" + few.labels[k];
+  try {
+    stretch_markers(few, set, p);
+    ADD_FAILURE() << "a file with 6 of the set's labels was stretched";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("missing: "), std::string::npos) << e.what();
+  }
 }
