@@ -33,9 +33,9 @@ filter:
   sigma_s: 0.05
   amplitude: 1.0
 
-stretch:
-  constraint_gain: 1.0
-  stretch: 1.2
+stretch:                     # §3.2 (the defaults, shared with `toonstage stretch`)
+  effector_weight: 1.0       # cartoon-filtered end-effector targets
+  elongation_gain: 0.03      # elongation along the bone per unit of limb speed, seconds
 
 appearance:
   beta: 0.35

@@ -36,6 +36,9 @@ struct MarkerFrame {
   Nanos host_receipt_ns = 0;                   // host arrival time
   std::optional<std::uint64_t> trigger_count;  // the sync pulse this frame was exposed on
   std::vector<Marker> markers;
+  // A skeletal source (BVH playback) delivers a pose instead of markers: one frame of channel
+  // values of the source's skeleton (drivers::MarkerSource::skeletal()), in its units.
+  std::vector<double> pose;
 };
 
 enum class PixelFormat { kGray8, kBgr8, kYuyv, kMjpeg };

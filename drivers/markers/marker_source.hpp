@@ -1,6 +1,7 @@
 #pragma once
 // The marker source interface: anything that delivers stage::MarkerFrames (a USB marker hub,
-// the hub emulator, C3D/BVH playback). Backends: "usb-hub", "hub-emulator" (sim/),
+// the hub emulator, C3D playback) or, for a skeletal source (BVH playback), frames that carry a
+// pose of the source's own skeleton instead of markers. Backends: "usb-hub", "hub-emulator" (sim/),
 // "c3d-playback", "bvh-playback". Built from plain option structs (the daemon fills them from
 // its config); sim/devices/factory.hpp selects one by backend name.
 //
@@ -14,6 +15,7 @@
 #include <vector>
 
 #include "core/common/error.hpp"
+#include "core/motion/skeleton.hpp"
 #include "core/stage/frames.hpp"
 #include "drivers/common/device.hpp"
 
@@ -33,6 +35,13 @@ struct MarkerSettings {
 
 using MarkerCallback = std::function<void(std::shared_ptr<const stage::MarkerFrame>)>;
 
+// What a skeletal source streams: poses of its own skeleton (MarkerFrame::pose).
+struct SkeletalStream {
+  motion::Skeleton skeleton;
+  double rate_hz = 0.0;          // the source's frame rate, exactly
+  double metres_per_unit = 1.0;  // of the skeleton's lengths
+};
+
 class MarkerSource {
  public:
   virtual ~MarkerSource() = default;
@@ -50,6 +59,11 @@ class MarkerSource {
   // The label of each marker id, when the source knows them (a file's POINT:LABELS). Empty:
   // ids are indices into the marker set the source was configured with (the hub, the emulator).
   virtual std::vector<std::string> labels() const { return {}; }
+  // A skeletal source (poses, not markers) says what it streams; null for marker sources.
+  // Valid after open().
+  virtual const SkeletalStream* skeletal() const { return nullptr; }
+  // A finite source (a file played once) has delivered its last frame.
+  virtual bool finished() const { return false; }
 };
 
 }  // namespace toonstage::drivers

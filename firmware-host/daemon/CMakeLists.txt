@@ -18,6 +18,11 @@ set(_host_sources
   monitor_server.cpp
   monitor_page.cpp
   osc_sender.cpp
+  vmc_sender.cpp
+  params_store.cpp
+  pose_solve_stage.cpp
+  stylize_stage.cpp
+  pose_output_stage.cpp
   journal.cpp
   recorder.cpp
   notify.cpp

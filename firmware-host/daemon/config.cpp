@@ -10,11 +10,26 @@
 
 namespace toonstage::host {
 
+stretch::StretchParams stretch_params(const LiveParams& p, std::vector<stretch::JointEdit> edits) {
+  stretch::StretchParams s = kStylizerDefaults;
+  s.filter.sigma_s = p.sigma_s;
+  s.filter.amplitude = p.amplitude;
+  s.filter.support_sigmas = p.support_sigmas;
+  s.filter.mode = p.filter_mode == "live" ? filter::FilterMode::kLive : filter::FilterMode::kReview;
+  s.effectors.weight = p.effector_weight;  // 0: no effector targets (the layout stays)
+  s.elongation.gain = p.elongation_gain;   // 0: no elongation
+  s.elongation.clamp = p.elongation_clamp;
+  s.smooth_iterations = p.smooth_iterations;
+  s.edits = std::move(edits);
+  return s;
+}
+
 bool LiveParams::operator==(const LiveParams& o) const {
   return filter_mode == o.filter_mode && sigma_s == o.sigma_s && amplitude == o.amplitude &&
-         support_sigmas == o.support_sigmas && constraint_gain == o.constraint_gain &&
-         laplacian_gain == o.laplacian_gain && stretch == o.stretch && beta == o.beta &&
-         mu == o.mu && diffusion_iterations == o.diffusion_iterations && toon_map == o.toon_map &&
+         support_sigmas == o.support_sigmas && effector_weight == o.effector_weight &&
+         elongation_gain == o.elongation_gain && elongation_clamp == o.elongation_clamp &&
+         smooth_iterations == o.smooth_iterations && beta == o.beta && mu == o.mu &&
+         diffusion_iterations == o.diffusion_iterations && toon_map == o.toon_map &&
          outline == o.outline;
 }
 
@@ -25,9 +40,13 @@ const std::vector<LiveParamSpec>& live_param_specs() {
       {"filter.sigma_s", "number", 0.005, 0.5, "", "LoG width σ in seconds"},
       {"filter.amplitude", "number", 0.0, 10.0, "", "cartoon filter amplitude A"},
       {"filter.support_sigmas", "number", 1.0, 5.0, "", "kernel half-support in σ"},
-      {"stretch.constraint_gain", "number", 0.0, 1000.0, "", "weight of joint constraints"},
-      {"stretch.laplacian_gain", "number", 0.001, 1000.0, "", "weight of the Laplacian term"},
-      {"stretch.stretch", "number", 0.5, 3.0, "", "bone elongation along bone directions"},
+      {"stretch.effector_weight", "number", 0.0, 1000.0, "",
+       "q_l: weight of the cartoon-filtered end-effector targets (0: none)"},
+      {"stretch.elongation_gain", "number", 0.0, 1.0, "",
+       "elongation along the bone per unit of limb speed, s (0: none)"},
+      {"stretch.elongation_clamp", "number", 0.0, 3.0, "", "largest relative elongation"},
+      {"stretch.smooth_iterations", "integer", 0, 20, "",
+       "temporal smoothing passes after the solve (+1 frame of lookahead each)"},
       {"appearance.beta", "number", 0.0, 1.0, "", "β: video colour vs toon map"},
       {"appearance.mu", "number", 0.0, 1.0, "", "μ: diffusion–contraction damping"},
       {"appearance.iterations", "integer", 0, 50, "", "diffusion–contraction passes"},
@@ -62,9 +81,10 @@ FieldRef field(LiveParams& p, const std::string& key) {
   if (key == "filter.sigma_s") r.num = &p.sigma_s;
   if (key == "filter.amplitude") r.num = &p.amplitude;
   if (key == "filter.support_sigmas") r.num = &p.support_sigmas;
-  if (key == "stretch.constraint_gain") r.num = &p.constraint_gain;
-  if (key == "stretch.laplacian_gain") r.num = &p.laplacian_gain;
-  if (key == "stretch.stretch") r.num = &p.stretch;
+  if (key == "stretch.effector_weight") r.num = &p.effector_weight;
+  if (key == "stretch.elongation_gain") r.num = &p.elongation_gain;
+  if (key == "stretch.elongation_clamp") r.num = &p.elongation_clamp;
+  if (key == "stretch.smooth_iterations") r.integer = &p.smooth_iterations;
   if (key == "appearance.beta") r.num = &p.beta;
   if (key == "appearance.mu") r.num = &p.mu;
   if (key == "appearance.iterations") r.integer = &p.diffusion_iterations;
@@ -200,7 +220,7 @@ DaemonConfig parse_config(const std::string& text, const std::string& file,
   std::map<std::string, ConfigSection> s;
   for (const char* name :
        {"stage", "markers", "sync", "performer", "pipeline", "filter", "stretch", "surface",
-        "appearance", "render", "monitor", "osc", "recorder", "daemon"}) {
+        "appearance", "render", "monitor", "osc", "vmc", "recorder", "daemon"}) {
     s.emplace(name, top.section(name));
   }
 
@@ -293,7 +313,7 @@ DaemonConfig parse_config(const std::string& text, const std::string& file,
 
   auto& su = s.at("surface");
   c.surface.skinning = su.choice("skinning", c.surface.skinning, {"lbs", "dqs"});
-  c.surface.cage_filter = su.boolean("cage_filter", c.surface.cage_filter);
+  c.surface.exaggeration = su.choice("exaggeration", c.surface.exaggeration, {"none", "cage"});
   c.surface.cage_resolution =
       static_cast<int>(su.integer("cage_resolution", c.surface.cage_resolution, 8, 96));
 
@@ -324,6 +344,13 @@ DaemonConfig parse_config(const std::string& text, const std::string& file,
   c.osc.prefix = o.string("prefix", c.osc.prefix);
   if (c.osc.prefix.empty() || c.osc.prefix[0] != '/' || c.osc.prefix.find(' ') != std::string::npos)
     o.fail("prefix", "must start with '/' and contain no spaces");
+
+  auto& v = s.at("vmc");
+  c.vmc.enabled = v.boolean("enabled", c.vmc.enabled);
+  c.vmc.host = v.string("host", c.vmc.host);
+  c.vmc.port = static_cast<int>(v.integer("port", c.vmc.port, 1, 65535));
+
+  c.stretch.edits = s.at("stretch").string("edits", c.stretch.edits);
 
   auto& rc = s.at("recorder");
   c.recorder.directory = rc.string("directory", c.recorder.directory);

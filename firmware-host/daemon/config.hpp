@@ -9,23 +9,29 @@
 #include <string>
 #include <vector>
 
+#include "core/stretch/stretch_params.hpp"
 #include "firmware-host/daemon/config_reader.hpp"
 
 namespace toonstage::host {
 
 // Parameters that take effect at the next frame boundary without a restart (paper symbols in
 // brackets). One table (live_param_specs) describes them for YAML, JSON and the monitor page.
+// The §3 defaults are the stylizer's own, so the daemon and `toonstage stretch` agree.
+inline const stretch::StretchParams kStylizerDefaults{};
 struct LiveParams {
-  std::string filter_mode = "review";  // review | live (causal-leaning, shorter lookahead)
-  double sigma_s = 0.05;               // [σ] LoG width, seconds
-  double amplitude = 1.0;              // [A] cartoon filter amplitude
-  double support_sigmas = 3.0;         // kernel support in σ (lookahead L = support·σ)
-  double constraint_gain = 1.0;        // stretch solve: weight of the joint constraints q_l
-  double laplacian_gain = 1.0;         // stretch solve: weight of the Laplacian term
-  double stretch = 1.0;                // bone elongation factor along bone directions
-  double beta = 0.35;                  // [β] video colour vs toon map mix
-  double mu = 0.3;                     // [μ] diffusion–contraction damping
-  int diffusion_iterations = 4;        // diffusion–contraction passes
+  std::string filter_mode = filter::to_string(kStylizerDefaults.filter.mode);  // review | live
+  double sigma_s = kStylizerDefaults.filter.sigma_s;                // [σ] LoG width, seconds
+  double amplitude = kStylizerDefaults.filter.amplitude;            // [A] filter amplitude
+  double support_sigmas = kStylizerDefaults.filter.support_sigmas;  // lookahead L = support·σ
+  // [q_l] weight of the cartoon-filtered end-effector targets (0: none)
+  double effector_weight = kStylizerDefaults.effectors.weight;
+  // elongation along the bone per unit of the limb's speed, seconds (0: none), and its bound
+  double elongation_gain = kStylizerDefaults.elongation.gain;
+  double elongation_clamp = kStylizerDefaults.elongation.clamp;
+  int smooth_iterations = kStylizerDefaults.smooth_iterations;  // temporal smoothing passes
+  double beta = 0.35;                                           // [β] video colour vs toon map mix
+  double mu = 0.3;               // [μ] diffusion–contraction damping
+  int diffusion_iterations = 4;  // diffusion–contraction passes
   std::vector<std::string> toon_map{"#0b1030", "#1d3c9c", "#4f86f7", "#b8d4ff"};  // dark->lit
   bool outline = true;        // black silhouette outline
   std::uint64_t version = 0;  // bumped on every change (not a key)
@@ -111,7 +117,10 @@ struct PipelineConfig {
 
 struct SurfaceConfig {
   std::string skinning = "lbs";  // lbs | dqs
-  bool cage_filter = true;
+  // The surface's own exaggeration (§4.1): none (the figure is skinned from the stylized
+  // skeleton, the LoG runs once, on the poses) or cage (the LoG on cage-handle trajectories of
+  // the surface skinned from the captured, unstylized skeleton: the alternative, never stacked).
+  std::string exaggeration = "none";
   int cage_resolution = 24;  // grid cells along the longest axis for harmonic coordinates
 };
 
@@ -140,6 +149,17 @@ struct OscConfig {
   std::string prefix = "/toonstage";
 };
 
+// The cartoon pose to VMC receivers (VSeeFace, EVMC4U, Blender add-ons): OSC over UDP.
+struct VmcConfig {
+  bool enabled = false;
+  std::string host = "127.0.0.1";
+  int port = 39539;  // the VMC protocol's default marionette port
+};
+
+struct StretchConfig {
+  std::string edits;  // an operator's edits file (core/stretch/stretch_params.hpp); "" = none
+};
+
 struct RecorderConfig {
   std::string directory;  // "" = STATE/takes
   bool autostart = false;
@@ -165,11 +185,16 @@ struct DaemonConfig {
   RenderConfig render;
   MonitorConfig monitor;
   OscConfig osc;
+  VmcConfig vmc;
+  StretchConfig stretch;
   RecorderConfig recorder;
   LiveParams params;
 
   std::filesystem::path resolve(const std::string& p) const;
 };
+
+// The stylizer's parameters for these live parameters (and the edits).
+stretch::StretchParams stretch_params(const LiveParams& p, std::vector<stretch::JointEdit> edits);
 
 // Parses and validates. Throws ConfigError (file, line, key) on any problem.
 DaemonConfig parse_config(const std::string& text, const std::string& file,

@@ -18,6 +18,7 @@
 #include "firmware-host/daemon/osc_sender.hpp"
 #include "firmware-host/daemon/pipeline.hpp"
 #include "firmware-host/daemon/recorder.hpp"
+#include "firmware-host/daemon/vmc_sender.hpp"
 
 namespace toonstage::host {
 
@@ -122,7 +123,9 @@ int run_daemon(const DaemonOptions& options) {
 
   Pipeline pipeline(config, &params);
   OscSender osc;
+  VmcSender vmc;
   pipeline.set_osc(&osc);
+  pipeline.set_vmc(&vmc);
   pipeline.set_recorder(&recorder);
 
   const Status started = pipeline.start();
@@ -140,6 +143,16 @@ int run_daemon(const DaemonOptions& options) {
     }
     log::get("osc")->info("poses to osc.udp://{}:{}{}", config.osc.host, config.osc.port,
                           config.osc.prefix);
+  }
+  if (config.vmc.enabled) {
+    const auto& pj = pipeline.pose_joints();
+    if (Status s = vmc.open(config.vmc.host, config.vmc.port, pj.names, pj.parents); !s) {
+      logger->error("vmc: {}", s.message());
+      pipeline.stop();
+      return 1;
+    }
+    log::get("vmc")->info("cartoon pose to VMC receivers at udp://{}:{} ({} humanoid bones)",
+                          config.vmc.host, config.vmc.port, vmc.mapped_bones());
   }
 
   const auto t_start = steady_clock::now();
@@ -163,6 +176,10 @@ int run_daemon(const DaemonOptions& options) {
       j["params_version"] = params.get().version;
       j["recorder"] = recorder.status();
       j["osc"] = {{"enabled", osc.is_open()}, {"sent", osc.sent()}, {"errors", osc.errors()}};
+      j["vmc"] = {{"enabled", vmc.is_open()},
+                  {"sent", vmc.sent()},
+                  {"errors", vmc.errors()},
+                  {"bones", vmc.mapped_bones()}};
       if (monitor) {
         const auto c = monitor->counters();
         j["monitor"] = {

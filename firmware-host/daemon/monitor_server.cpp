@@ -299,6 +299,13 @@ Status MonitorServer::start() {
     if (!h.status) return error_reply(res, 503, "status unavailable");
     json_reply(res, 200, h.status());
   });
+  // The pose stream's skeleton: {"names": [...], "parents": [...]} in the order of the SSE
+  // pose message's joints and rotations.
+  svr.Get("/api/skeleton", [&h](const httplib::Request&, httplib::Response& res) {
+    const std::string sk = h.skeleton_json ? h.skeleton_json() : std::string();
+    if (sk.empty()) return error_reply(res, 503, "skeleton unavailable");
+    res.set_content(sk, "application/json");
+  });
   svr.Get("/api/clock", [](const httplib::Request&, httplib::Response& res) {
     json_reply(res, 200, nlohmann::json{{"monotonic_ns", stage::monotonic_now_ns()}});
   });

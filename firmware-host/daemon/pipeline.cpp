@@ -17,13 +17,9 @@
 #include "core/appearance/projective_colour.hpp"
 #include "core/common/log.hpp"
 #include "core/common/thread_priority.hpp"
-#include "core/filter/motion_filter.hpp"
-#include "core/motion/bvh.hpp"
-#include "core/motion/marker_set.hpp"
 #include "core/render/toon_map.hpp"
 #include "core/render/toon_renderer.hpp"
 #include "core/stage/synchroniser.hpp"
-#include "core/stretch/stretch_solver.hpp"
 #include "core/surface/cage.hpp"
 #include "core/surface/cage_filter.hpp"
 #include "core/surface/cage_weights.hpp"
@@ -32,8 +28,10 @@
 #include "core/surface/position_retarget.hpp"
 #include "core/surface/skinning.hpp"
 #include "firmware-host/daemon/monitor_server.hpp"
-#include "firmware-host/daemon/osc_sender.hpp"
+#include "firmware-host/daemon/pose_output_stage.hpp"
+#include "firmware-host/daemon/pose_solve_stage.hpp"
 #include "firmware-host/daemon/stage_devices.hpp"
+#include "firmware-host/daemon/stylize_stage.hpp"
 #include "sim/performer/performer.hpp"
 
 namespace toonstage::host {
@@ -42,45 +40,15 @@ using namespace std::chrono_literals;
 using stage::monotonic_now_ns;
 using stage::Nanos;
 
-bool ParamsStore::apply(const nlohmann::json& patch, std::string* error) {
-  std::lock_guard lock(mutex_);
-  if (!apply_json(patch, params_, error)) return false;
-  version_.fetch_add(1, std::memory_order_release);
-  return true;
-}
-
-void ParamsStore::replace(const LiveParams& p) {
-  std::lock_guard lock(mutex_);
-  const std::uint64_t v = params_.version;
-  params_ = p;
-  params_.version = v + 1;
-  version_.fetch_add(1, std::memory_order_release);
-}
-
-// What flows down the pose path. Each stage owns the frame while it works on it.
-struct PipelineFrame {
-  std::uint64_t index = 0;
-  stage::Stamps stamps;
-  std::shared_ptr<const stage::MarkerFrame> markers;
-  std::vector<double> channels;       // solved pose, source skeleton channels
-  std::vector<double> filtered;       // cartoon-filtered channels
-  Eigen::MatrixX3d stretched;         // #J x 3 stretched joint positions
-  Eigen::MatrixX4d rotations;         // #J x 4 global rotations (w x y z)
-  std::vector<double> take_channels;  // BVH channels of the stretchable take skeleton
-  Eigen::Matrix3d root_rotation = Eigen::Matrix3d::Identity();  // rigid fit of the root
-  double lookahead_s = 0;
-  // Host receipt of the marker frame whose arrival let the filter emit this one (frame n+L);
-  // 0 at the end of a stream, where the filter drains without one.
-  Nanos released_by_receipt = 0;
-};
-
 // What the render branch needs of a frame (a copy, so the pose path never waits for it).
 struct RenderJob {
   std::uint64_t index = 0;
   stage::Stamps stamps;
-  Eigen::MatrixX3d stretched;
-  surface::TriMesh mesh;  // skinned (and cage-filtered)
+  // The skeleton the figure is skinned from, metres, pose-skeleton order: the stylized
+  // (stretched) joints, or the captured ones under the cage filter (the LoG runs once).
+  Eigen::MatrixX3d joints;
   Eigen::Matrix3d root_rotation = Eigen::Matrix3d::Identity();
+  surface::TriMesh mesh;  // skinned (and cage-filtered)
   std::shared_ptr<const std::string> jpeg;
   double lookahead_s = 0;
 };
@@ -102,16 +70,12 @@ struct ColourJob {
 
 namespace {
 
-const std::vector<std::string> kStages = {"solve",  "filter", "stretch", "pose_out", "surface",
-                                          "colour", "render", "encode",  "toon_out"};
+const std::vector<std::string> kStages = {"solve",  "stylize", "pose_out", "surface",
+                                          "colour", "render",  "encode",   "toon_out"};
 
-filter::CartoonFilterParams filter_params(const LiveParams& p) {
-  filter::CartoonFilterParams f;
-  f.sigma_s = p.sigma_s;
-  f.amplitude = p.amplitude;
-  f.support_sigmas = p.support_sigmas;
-  f.mode = p.filter_mode == "live" ? filter::FilterMode::kLive : filter::FilterMode::kReview;
-  return f;
+// The cage filter's parameters from the live ones (the LoG of §4.1 on handle trajectories).
+filter::CartoonFilterParams cage_filter_params(const LiveParams& p) {
+  return stretch_params(p, {}).filter;
 }
 
 render::ToonMap toon_map_of(const LiveParams& p) {
@@ -123,83 +87,6 @@ render::ToonMap toon_map_of(const LiveParams& p) {
   }
   return render::make_toon_map(rgb, "config");
 }
-
-// Limb ends stretched away from their anchors (the squash-and-stretch constraints q_l).
-struct LimbConstraint {
-  int end = -1, anchor = -1;
-};
-
-std::vector<LimbConstraint> limb_constraints(const motion::Skeleton& s) {
-  const std::pair<const char*, const char*> limbs[] = {{"LeftHand", "LeftArm"},
-                                                       {"RightHand", "RightArm"},
-                                                       {"LeftFoot", "LeftUpLeg"},
-                                                       {"RightFoot", "RightUpLeg"},
-                                                       {"Head", "Spine1"}};
-  std::vector<LimbConstraint> out;
-  for (const auto& [end, anchor] : limbs) {
-    const int e = s.find(end), a = s.find(anchor);
-    if (e > 0 && a >= 0) out.push_back({e, a});
-  }
-  return out;
-}
-
-// The squash-and-stretch step (paper §3.2) of one filtered frame: the skeletal Laplacian solve
-// with the limb-end constraints, refreshed from the live parameters at a frame boundary.
-class PoseStretch {
- public:
-  PoseStretch(const motion::Skeleton& skeleton, const motion::Skeleton& take_skeleton,
-              const ParamsStore& params)
-      : skeleton_(skeleton),
-        take_skeleton_(take_skeleton),
-        params_(params),
-        solver_(skeleton),
-        limbs_(limb_constraints(skeleton)) {}
-
-  // Fills f.stretched, f.rotations and f.take_channels from f.filtered.
-  void apply(PipelineFrame& f) {
-    if (params_.version() != version_) {
-      version_ = params_.version();
-      p_ = params_.get();
-      stretch::ConstraintSet set;
-      const double w = p_.constraint_gain / p_.laplacian_gain;
-      if (w > 0) {
-        for (const auto& l : limbs_) {
-          set.joints.push_back(l.end);
-          set.weights.push_back(w);
-        }
-      }
-      if (auto st = solver_.set_constraints(set); !st.ok())
-        log::get("pipeline")->error("stretch constraints: {}", st.message);
-    }
-    filtered_pos_ = motion::joint_positions(skeleton_, f.filtered);
-    targets_.resize(static_cast<Eigen::Index>(solver_.constraints().joints.size()), 3);
-    for (Eigen::Index k = 0; k < targets_.rows(); ++k) {
-      const auto& l = limbs_[static_cast<std::size_t>(k)];
-      targets_.row(k) = filtered_pos_.row(l.anchor) +
-                        p_.stretch * (filtered_pos_.row(l.end) - filtered_pos_.row(l.anchor));
-    }
-    if (auto st = solver_.solve(filtered_pos_, targets_, f.stretched); !st.ok()) {
-      f.stretched = filtered_pos_;  // never stop the stream on one bad frame
-    }
-    // Orientation is known for the root only (the rigid fit of its markers): the OSC rotation
-    // of the other joints is left out rather than made up.
-    const Eigen::Quaterniond q(f.root_rotation);
-    f.rotations.resize(1, 4);
-    f.rotations.row(0) << q.w(), q.x(), q.y(), q.z();
-    f.take_channels.resize(static_cast<std::size_t>(take_skeleton_.channel_count()));
-    motion::stretched_frame(skeleton_, f.filtered, take_skeleton_, f.stretched, f.take_channels);
-  }
-
- private:
-  const motion::Skeleton& skeleton_;
-  const motion::Skeleton& take_skeleton_;
-  const ParamsStore& params_;
-  stretch::StretchSolver solver_;
-  std::vector<LimbConstraint> limbs_;
-  std::uint64_t version_ = ~0ull;
-  LiveParams p_;
-  Eigen::MatrixX3d targets_, filtered_pos_;
-};
 
 // Harness and end-of-stream only: waits for room instead of dropping (the live path never
 // waits, it drops the oldest and counts).
@@ -226,7 +113,6 @@ struct Pipeline::Impl {
   BoundedQueue<std::shared_ptr<const stage::CameraFrame>> q_cameras;
   BoundedQueue<RenderPtr> q_surface, q_render, q_toon;
   BoundedQueue<std::shared_ptr<ColourJob>> q_colour;
-  std::string pose_json;  // the SSE pose message being built (pose thread only)
   std::map<std::string, std::unique_ptr<LatencyStats>> stage_stats;
   LatencyStats capture_to_sent{4096}, added_latency{4096}, toon_capture_to_sent{1024};
   // From the marker packet's host receipt to the pose sent, minus L: what the daemon itself adds
@@ -234,23 +120,20 @@ struct Pipeline::Impl {
   LatencyStats receipt_added{4096};
   std::unique_ptr<StageDevices> devices;
   double rate_hz = 120.0;
-  bool z_up = false;
-  // Markers -> skeleton: the marker set, the position skeleton of its hierarchy (skeleton_),
-  // and the source's marker ids mapped to set indices.
-  motion::MarkerSet marker_set;
-  std::unique_ptr<motion::MarkerBinding> binding;
-  std::vector<int> set_index_of_id;  // empty: ids are set indices
-  // The template character (skinning, colour, render) and how solved joints map onto it.
+  // The pose path's stages, in order (pose_stage.hpp), run on ts-pose.
+  std::unique_ptr<PoseSolveStage> solve;
+  std::unique_ptr<StylizeStage> stylize;
+  std::unique_ptr<PoseOutputStage> pose_out;
+  double metres_per_unit = 1.0;  // of the pose skeleton
+  // The template character (skinning, colour, render) and how the pose joints map onto it.
   sim::Performer performer;
   std::unique_ptr<surface::PositionRetarget> retarget;
-  motion::Skeleton take_skeleton;
-  std::vector<std::string> names;
-  std::vector<int> parents;
+  bool cage_exaggeration = false;  // surface.exaggeration: cage (the figure from captured joints)
+  PoseJoints joints;               // what the pose messages carry (non-end joints)
   // Ingest health.
   std::atomic<std::uint64_t> marker_frames{0}, camera_frames{0}, sync_pulses{0};
-  std::atomic<std::uint64_t> filter_skipped{0}, colour_frames{0}, colour_errors{0},
-      colour_deferred{0};
-  std::atomic<std::uint64_t> render_errors{0}, osc_errors{0}, render_deferred{0};
+  std::atomic<std::uint64_t> colour_frames{0}, colour_errors{0}, colour_deferred{0};
+  std::atomic<std::uint64_t> render_errors{0}, render_deferred{0};
   std::atomic<std::uint64_t> sync_stage_frames{0}, sync_frames_with_cameras{0};
   mutable std::mutex jpeg_mutex;
   std::shared_ptr<const std::string> latest_jpeg;
@@ -297,55 +180,19 @@ LatencySummary Pipeline::stage_summary(const std::string& name) const {
 }
 
 std::vector<std::string> Pipeline::joint_names() const {
-  return impl_->names;
+  return impl_->joints.names;
+}
+
+const PoseJoints& Pipeline::pose_joints() const {
+  return impl_->joints;
 }
 
 Status Pipeline::start() {
   auto logger = log::get("pipeline");
   if (running_) return {Status::Code::kBusy, "pipeline already running"};
-  // Markers -> skeleton: the marker set and the position skeleton of its hierarchy.
-  try {
-    impl_->marker_set = config_.markers.marker_set.empty()
-                            ? motion::cmu31_marker_set()
-                            : motion::load_marker_set(config_.resolve(config_.markers.marker_set));
-    skeleton_ = motion::skeleton_from_hierarchy(impl_->marker_set);
-    impl_->binding = std::make_unique<motion::MarkerBinding>(
-        motion::bind_marker_set(impl_->marker_set, skeleton_, 1.0));
-  } catch (const std::exception& e) {
-    return {Status::Code::kInvalidArgument, std::string("marker set: ") + e.what()};
-  }
-  // The template character: the procedural performer (skinning, colour and render).
-  if (options_.render) {
-    try {
-      impl_->performer = sim::make_performer(sim::PerformerOptions{});
-    } catch (const std::exception& e) {
-      return {Status::Code::kInternal, std::string("template character: ") + e.what()};
-    }
-    std::vector<std::string> solved;
-    for (const auto& j : skeleton_.joints()) solved.push_back(j.name);
-    try {
-      impl_->retarget =
-          std::make_unique<surface::PositionRetarget>(impl_->performer.skeleton, solved);
-    } catch (const std::invalid_argument& e) {
-      // A marker set of another skeleton still gives poses (SSE, OSC, takes); only the toon
-      // figure needs the template's joint names.
-      logger->warn("no toon figure: marker set '{}' names none of the template's (CMU) joints",
-                   impl_->marker_set.name);
-      options_.render = false;
-    }
-  }
-  impl_->take_skeleton = motion::stretchable_skeleton(skeleton_);
-  impl_->names.clear();
-  impl_->parents.clear();
-  for (const auto& j : skeleton_.joints()) {
-    impl_->names.push_back(j.is_end_site ? skeleton_.joint(j.parent).name + "_End" : j.name);
-    impl_->parents.push_back(j.parent);
-  }
-
-  // Before any device or stage thread starts: the latency-critical ones read it as they start
-  // (the hub's receive thread, ts-pose, the SSE writer).
+  // The devices, through the drivers' factory. Before any device or stage thread starts: the
+  // latency-critical ones read the priority as they start (hub-rx, ts-pose, the SSE writer).
   set_latency_critical_priority(config_.pipeline.realtime_priority);
-  // The devices, through the drivers' factory.
   StageDevices::Options dopt;
   dopt.realtime = options_.realtime;
   dopt.cameras = options_.render;  // cameras only feed the colour of the render branch
@@ -355,59 +202,62 @@ Status Pipeline::start() {
     impl_->devices.reset();
     return s;
   }
-  impl_->rate_hz = impl_->devices->marker_rate_hz();
-  impl_->z_up = config_.markers.up_axis == "z" ||
-                (config_.markers.up_axis == "auto" && config_.markers.backend == "c3d-playback");
-  impl_->set_index_of_id.clear();
-  if (const auto labels = impl_->devices->marker_labels(); !labels.empty()) {
-    impl_->set_index_of_id = motion::match_labels(impl_->marker_set, labels);
-    const auto found = std::count_if(impl_->set_index_of_id.begin(), impl_->set_index_of_id.end(),
-                                     [](int k) { return k >= 0; });
-    logger->info("markers: {} of the source's {} labels are in marker set '{}' ({} markers)", found,
-                 labels.size(), impl_->marker_set.name, impl_->marker_set.markers.size());
-    // Which of the set's joints the source's markers can solve (a centroid needs one of its
-    // markers, a rigid fit three): a set made for another lab's labels gives a collapsed
-    // figure, so it is refused with what is missing rather than shown.
-    const auto& set = impl_->marker_set;
-    std::vector<bool> have(set.markers.size(), false);
-    for (const int k : impl_->set_index_of_id)
-      if (k >= 0) have[static_cast<std::size_t>(k)] = true;
-    int solvable = 0;
-    bool root_ok = false;
-    for (const auto& j : set.joints) {
-      int n = 0;
-      for (const auto& m : j.markers)
-        if (const int k = set.marker_index(m); k >= 0 && have[static_cast<std::size_t>(k)]) ++n;
-      const bool ok = n >= (j.fit == motion::JointFit::kRigid ? 3 : 1);
-      solvable += ok ? 1 : 0;
-      if (skeleton_.size() > 0 && j.joint == skeleton_.joint(0).name) root_ok = ok;
+  auto refuse = [&](Status::Code code, const std::string& what) {
+    impl_->devices->stop();
+    impl_->devices.reset();
+    return Status{code, what};
+  };
+  // The pose path: the source's poses (or the marker set's solve), the stylizer, the outputs.
+  const drivers::SkeletalStream* skeletal = impl_->devices->skeletal();
+  impl_->rate_hz = skeletal ? skeletal->rate_hz : impl_->devices->marker_rate_hz();
+  std::vector<stretch::JointEdit> edits;
+  try {
+    impl_->solve =
+        std::make_unique<PoseSolveStage>(config_, skeletal, impl_->devices->marker_labels());
+    if (!config_.stretch.edits.empty())
+      edits = stretch::load_edits(config_.resolve(config_.stretch.edits));
+    impl_->stylize = std::make_unique<StylizeStage>(impl_->solve->skeleton(), impl_->rate_hz,
+                                                    *params_, std::move(edits));
+  } catch (const ConfigError& e) {
+    return refuse(Status::Code::kInvalidArgument, std::string("stretch.edits: ") + e.what());
+  } catch (const std::exception& e) {
+    return refuse(Status::Code::kInvalidArgument, e.what());
+  }
+  skeleton_ = impl_->solve->skeleton();
+  impl_->metres_per_unit = impl_->solve->metres_per_unit();
+  impl_->pose_out = std::make_unique<PoseOutputStage>(
+      skeleton_, impl_->metres_per_unit, PoseOutputs{&monitor_, osc_, vmc_, recorder_},
+      PoseLatency{&impl_->capture_to_sent, &impl_->added_latency, &impl_->receipt_added});
+  impl_->joints = impl_->pose_out->joints();
+  impl_->cage_exaggeration = config_.surface.exaggeration == "cage";
+
+  // The template character: the procedural performer (skinning, colour and render).
+  if (options_.render) {
+    try {
+      impl_->performer = sim::make_performer(sim::PerformerOptions{});
+    } catch (const std::exception& e) {
+      return refuse(Status::Code::kInternal, std::string("template character: ") + e.what());
     }
-    if (!root_ok || solvable * 2 < static_cast<int>(set.joints.size())) {
-      std::string missing;
-      std::size_t shown = 0, absent = 0;
-      for (std::size_t k = 0; k < set.markers.size(); ++k) {
-        if (have[k]) continue;
-        ++absent;
-        if (shown < 12) missing += (shown++ ? ", " : "") + set.markers[k].label;
-      }
-      if (absent > shown) missing += ", ...";
-      impl_->devices->stop();
-      impl_->devices.reset();
-      return {Status::Code::kInvalidArgument,
-              "markers.marker_set: the set '" + set.name + "' solves " + std::to_string(solvable) +
-                  " of its " + std::to_string(set.joints.size()) + " joints" +
-                  (root_ok ? "" : ", not the root,") +
-                  " from this source: " + std::to_string(found) + " of its " +
-                  std::to_string(set.markers.size()) + " markers are among the source's " +
-                  std::to_string(labels.size()) + " labels (missing: " + missing +
-                  "). Write a marker set for these labels (the format: "
-                  "config/marker-sets/cmu-31.yaml) and name it in markers.marker_set"};
+    std::vector<std::string> names;
+    for (const auto& j : skeleton_.joints()) names.push_back(j.name);
+    try {
+      impl_->retarget =
+          std::make_unique<surface::PositionRetarget>(impl_->performer.skeleton, names);
+    } catch (const std::invalid_argument& e) {
+      // A skeleton of other names still gives poses (SSE, OSC, takes); only the toon figure
+      // needs the template's joint names.
+      log::get("pipeline")
+          ->warn("no toon figure: the pose skeleton names none of the template's (CMU) joints");
+      options_.render = false;
     }
   }
   logger->info(
-      "stage '{}': {} markers at {} Hz -> {} joints ({}), template {} vertices, {} cameras",
+      "stage '{}': {} at {} Hz -> {} joints ({}), lookahead {} frames, template {} vertices, {} "
+      "cameras",
       config_.stage_name, config_.markers.backend, impl_->rate_hz, skeleton_.size(),
-      impl_->marker_set.name, impl_->performer.mesh.vertex_count(),
+      skeletal ? std::string("the source's skeleton")
+               : "marker set " + impl_->solve->marker_set().name,
+      impl_->stylize->lookahead_frames(), impl_->performer.mesh.vertex_count(),
       impl_->devices->camera_ids().size());
 
   stopping_ = false;
@@ -501,8 +351,6 @@ void Pipeline::run_pose() {
     }
   }
   auto logger = log::get("pipeline");
-  const auto& set = impl_->marker_set;
-  const auto n_markers = static_cast<Eigen::Index>(set.markers.size());
   const auto& camera_ids = impl_->devices->camera_ids();
   // The pose path never waits for cameras: a synchroniser without cameras maps the marker clock
   // to the host clock and emits each frame at once. The colour branch has its own, which holds a
@@ -523,132 +371,91 @@ void Pipeline::run_pose() {
   colour_opt.max_camera_buffer = 4;  // images: a few per camera are enough to match
   stage::Synchroniser colour_sync(colour_opt);
   const bool colour = options_.render && !camera_ids.empty();
-  // The captured poses by marker sequence, until the colour synchroniser emits their instant.
+  // The captured poses (metres, and the root's rotation) by marker sequence, until the colour
+  // synchroniser emits their instant.
   std::deque<std::pair<std::uint64_t, std::pair<Eigen::MatrixX3d, Eigen::Matrix3d>>> recent;
+  std::vector<Eigen::Affine3d> fk;
 
-  motion::MarkerSolver solver(*impl_->binding);
-  Eigen::MatrixX3d M(n_markers, 3);
-  std::vector<std::uint8_t> valid(static_cast<std::size_t>(n_markers));
-  motion::JointSolution sol;
-  const int root = 0;
   std::uint64_t frames_in = 0;
   Nanos last_marker = 0;
-  bool logged_unsolved = false;
   std::uint64_t restarts = 0;
+  std::uint64_t calibration = impl_->solve->calibration_version();
+  PoseSolveStage& solve = *impl_->solve;
+  StylizeStage& stylize = *impl_->stylize;
+  PoseOutputStage& output = *impl_->pose_out;
 
-  // Stretch and send one frame the filter emitted, then hand it to the surface branch, which skins
-  // every frame (the cage filter needs the whole trajectory) and gives the renderer one per
-  // monitor period.
-  PoseStretch stretch(skeleton_, impl_->take_skeleton, *params_);
-  auto stretch_and_send = [&](FramePtr f) {
-    const Nanos t0 = monotonic_now_ns();
-    stretch.apply(*f);
-    const Nanos t1 = monotonic_now_ns();
-    f->stamps.solved = t1;
-    time_stage("stretch", t0, t1);
-    send_pose(*f);
-    // After the pose is out: waking the surface thread can cost this one its core.
-    if (options_.render) {
-      auto job = std::make_shared<RenderJob>();
-      job->index = f->index;
-      job->stamps = f->stamps;
-      job->stretched = std::move(f->stretched);
-      job->root_rotation = f->root_rotation;
-      job->lookahead_s = f->lookahead_s;
-      impl_->q_surface.push(std::move(job));
-    }
-  };
-
-  // The rolling-window cartoon filter: frame n comes out when n+L is in.
-  const double rate = impl_->rate_hz;
-  std::uint64_t filter_version = params_->version();
-  filter::StreamingMotionFilter filt(skeleton_, rate, filter_params(params_->get()));
-  std::deque<FramePtr> pending;  // frames pushed into the filter, not yet emitted
-  std::int64_t pushed = 0;
-  std::vector<double> filtered(static_cast<std::size_t>(skeleton_.channel_count()));
-  auto emit = [&](std::int64_t out_index, Nanos released_by_receipt) {
-    // Frames the filter skipped (a shorter L after a parameter change) leave the window.
-    while (!pending.empty() && pushed - static_cast<std::int64_t>(pending.size()) < out_index) {
-      pending.pop_front();
-      impl_->filter_skipped.fetch_add(1, std::memory_order_relaxed);
-    }
-    if (pending.empty()) return;
-    FramePtr f = std::move(pending.front());
-    pending.pop_front();
-    f->filtered = filtered;
-    f->stamps.filtered = monotonic_now_ns();
-    f->released_by_receipt = released_by_receipt;
-    f->lookahead_s = static_cast<double>(filt.lookahead_frames()) / rate;
+  // The stages' hand-offs, built once (no allocation per frame). After the pose is out, the
+  // surface branch gets the frame: waking its thread can cost this one its core.
+  const PoseStage::Emit to_surface = [&](FramePtr f) {
+    last_output_ns_.store(monotonic_now_ns());
+    poses_out_.fetch_add(1, std::memory_order_relaxed);
     lookahead_s_.store(f->lookahead_s);
-    stretch_and_send(std::move(f));
+    if (!options_.render) return;
+    auto job = std::make_shared<RenderJob>();
+    job->index = f->index;
+    job->stamps = f->stamps;
+    job->lookahead_s = f->lookahead_s;
+    const auto& sf = f->stylized;
+    if (impl_->cage_exaggeration) {
+      // The cage filter is the surface's own LoG: it gets the captured skeleton.
+      job->joints = sf.original * impl_->metres_per_unit;
+      job->root_rotation = motion::local_transform(skeleton_, 0, f->pose).linear();
+    } else {
+      job->joints = sf.stretched * impl_->metres_per_unit;
+      job->root_rotation = sf.rotations.empty() ? Eigen::Matrix3d::Identity()
+                                                : sf.rotations.front().toRotationMatrix();
+    }
+    impl_->q_surface.push(std::move(job));
   };
-  auto filter_frame = [&](FramePtr f) {
+  const PoseStage::Emit to_output = [&](FramePtr f) {
     const Nanos t0 = monotonic_now_ns();
-    if (params_->version() != filter_version) {  // a frame boundary: new parameters start here
-      filter_version = params_->version();
-      filt.set_params(filter_params(params_->get()));
-    }
-    std::span<const double> in(f->channels);
-    const Nanos receipt = f->stamps.receipt;
-    pending.push_back(std::move(f));
-    ++pushed;
-    const bool out = filt.push(in, filtered);
-    time_stage("filter", t0, monotonic_now_ns());
-    if (out) emit(filt.output_frame(), receipt);
+    f->stamps.solved = t0;
+    output.push(std::move(f), to_surface);
+    time_stage("pose_out", t0, monotonic_now_ns());
   };
-
-  auto solve_frame = [&](const stage::StageFrame& sf, Nanos now) {
-    const Nanos t0 = monotonic_now_ns();
-    const auto& mf = *sf.markers;
-    M.setZero();
-    std::fill(valid.begin(), valid.end(), 0);
-    for (const auto& m : mf.markers) {
-      int k = static_cast<int>(m.id);
-      if (!impl_->set_index_of_id.empty())
-        k = m.id < impl_->set_index_of_id.size() ? impl_->set_index_of_id[m.id] : -1;
-      if (k < 0 || k >= n_markers || !m.valid()) continue;
-      const Eigen::Vector3d p = m.position.cast<double>();
-      M.row(k) = impl_->z_up ? Eigen::RowVector3d(p.x(), p.z(), -p.y()) : p.transpose();
-      valid[static_cast<std::size_t>(k)] = 1;
-    }
-    solver.solve(M, valid, sol);
-    // A joint the set cannot solve (no markers, or lost for longer than max_gap_frames) sits on
-    // its parent: a zero-length bone, never a limb flung to the origin.
-    int unsolved = 0;
-    for (int j = 0; j < skeleton_.size(); ++j) {
-      const auto st = sol.state[static_cast<std::size_t>(j)];
-      if (st != motion::JointState::kUnsolved && st != motion::JointState::kMissing) continue;
-      ++unsolved;
-      const int par = skeleton_.joint(j).parent;
-      if (par >= 0) {
-        sol.positions.row(j) = sol.positions.row(par);
-      } else {
-        Eigen::RowVector3d c = Eigen::RowVector3d::Zero();
-        int count = 0;
-        for (Eigen::Index k = 0; k < n_markers; ++k)
-          if (valid[static_cast<std::size_t>(k)]) c += M.row(k), ++count;
-        sol.positions.row(j) = count ? Eigen::RowVector3d(c / count) : c;
-      }
-    }
-    if (unsolved > 0 && !logged_unsolved) {
-      logger->warn("markers: {} of {} joints have no markers in this frame (held on the parent)",
-                   unsolved, skeleton_.size());
-      logged_unsolved = true;
-    }
-    auto f = std::make_shared<PipelineFrame>();
-    f->index = mf.sequence;
-    f->stamps.capture = sf.capture_time_ns;
-    f->stamps.receipt = mf.host_receipt_ns;
-    f->stamps.synchronised = now;
-    f->markers = sf.markers;
-    f->channels = motion::hierarchy_frame(skeleton_, sol.positions);
-    if (!sol.rotations.empty()) f->root_rotation = sol.rotations[static_cast<std::size_t>(root)];
+  const PoseStage::Emit to_stylize = [&](FramePtr f) {
     if (colour) {
-      recent.emplace_back(mf.sequence, std::make_pair(sol.positions, f->root_rotation));
+      // The captured pose of this instant, for the colour branch (metres).
+      motion::forward_kinematics(solve.skeleton(), f->pose, fk);
+      Eigen::MatrixX3d p(static_cast<Eigen::Index>(fk.size()), 3);
+      for (std::size_t j = 0; j < fk.size(); ++j)
+        p.row(static_cast<Eigen::Index>(j)) =
+            fk[j].translation().transpose() * impl_->metres_per_unit;
+      recent.emplace_back(
+          f->index, std::make_pair(std::move(p), fk.empty() ? Eigen::Matrix3d::Identity()
+                                                            : Eigen::Matrix3d(fk[0].linear())));
       while (recent.size() > 512) recent.pop_front();
     }
-    time_stage("solve", t0, monotonic_now_ns());
-    filter_frame(std::move(f));
+    if (solve.calibration_version() != calibration) {  // the marker calibration refined a bone
+      calibration = solve.calibration_version();
+      stylize.set_offsets(solve.skeleton());
+    }
+    const Nanos t0 = monotonic_now_ns();
+    stylize.push(std::move(f), to_output);
+    time_stage("stylize", t0, monotonic_now_ns());
+  };
+  auto solve_frame = [&](const stage::StageFrame& sf, Nanos now) {
+    const Nanos t0 = monotonic_now_ns();
+    auto f = std::make_shared<PipelineFrame>();
+    f->index = sf.markers->sequence;
+    f->stamps.capture = sf.capture_time_ns;
+    f->stamps.receipt = sf.markers->host_receipt_ns;
+    f->stamps.synchronised = now;
+    f->markers = sf.markers;
+    bool solved = false;
+    solve.push(std::move(f), [&](FramePtr out) {
+      time_stage("solve", t0, monotonic_now_ns());
+      solved = true;
+      to_stylize(std::move(out));
+    });
+    if (!solved) time_stage("solve", t0, monotonic_now_ns());
+  };
+  bool drained = false;
+  auto drain = [&] {  // the end of a finite stream: the last L frames, reflected boundary
+    if (drained) return;
+    drained = true;
+    stylize.drain(to_output);
+    log::get("pipeline")->info("end of the source's stream: {} poses out", poses_out_.load());
   };
 
   while (!stopping_) {
@@ -658,6 +465,7 @@ void Pipeline::run_pose() {
     if (item && item->markers) {
       ++frames_in;
       last_marker = now;
+      drained = false;
       pose_sync.push_markers(item->markers);
     } else if (!item && impl_->q_ingest.closed()) {
       break;
@@ -673,10 +481,12 @@ void Pipeline::run_pose() {
     while (auto cam = impl_->q_cameras.try_pop())
       if (colour) colour_sync.push_camera(*cam);
     if (pose_sync.stats().marker_restarts != restarts) {
-      // The source's frame counter started over (a replug): the solver's gap state and the
-      // poses kept by sequence belong to the old stream.
+      // The source's frame counter started over (a replug): the solver's gap state, the
+      // stylizer's window and the poses kept by sequence belong to the old stream.
       restarts = pose_sync.stats().marker_restarts;
       logger->info("markers: the source's frame counter started over (restart {})", restarts);
+      for (PoseStage* s : {static_cast<PoseStage*>(&solve), static_cast<PoseStage*>(&stylize)})
+        s->reset();
       recent.clear();
     }
     if (colour) {
@@ -704,6 +514,13 @@ void Pipeline::run_pose() {
       while (!recent.empty() && recent.front().first + 256 < recent.back().first)
         recent.pop_front();
     }
+    // A finite source (a file played once) that delivered its last frame: emit the rest.
+    if (!item && frames_in > 0 && impl_->devices->markers_finished() &&
+        impl_->q_ingest.counters().depth == 0) {
+      for (const auto& sf : pose_sync.flush(monotonic_now_ns()))
+        solve_frame(sf, monotonic_now_ns());
+      drain();
+    }
     // End of a bounded run (harness): the source has delivered its frames, or went quiet.
     if (options_.max_frames >= 0 && (frames_in >= static_cast<std::uint64_t>(options_.max_frames) ||
                                      (frames_in > 0 && now - last_marker > 2'000'000'000))) {
@@ -712,82 +529,10 @@ void Pipeline::run_pose() {
   }
   for (const auto& sf : pose_sync.flush(monotonic_now_ns())) solve_frame(sf, monotonic_now_ns());
   // End of stream (harness): the last L frames come out with the reflected boundary.
-  if (!stopping_)
-    while (filt.drain(filtered)) emit(filt.output_frame(), 0);
+  if (!stopping_) drain();
   impl_->q_surface.close();
   impl_->q_colour.close();
   impl_->finished_threads.fetch_add(1);
-}
-
-// The pose outputs of one stretched frame: SSE, OSC, the recorder, and the latency figures.
-void Pipeline::send_pose(PipelineFrame& f) {
-  char buf[64];
-  std::string& json = impl_->pose_json;  // reused: no allocation per pose
-  const Nanos t0 = monotonic_now_ns();
-  f.stamps.sent = t0;
-  if (MonitorServer* monitor = monitor_.load(std::memory_order_acquire)) {
-    json.clear();
-    json += "{\"frame\":";
-    json += std::to_string(f.index);
-    json += ",\"lookahead_ms\":";
-    std::snprintf(buf, sizeof buf, "%.3f", f.lookahead_s * 1e3);
-    json += buf;
-    const auto& s = f.stamps;
-    std::snprintf(buf, sizeof buf, ",\"stamps\":{\"capture\":%lld",
-                  static_cast<long long>(s.capture));
-    json += buf;
-    const std::pair<const char*, Nanos> st[] = {{"receipt", s.receipt},
-                                                {"synchronised", s.synchronised},
-                                                {"filtered", s.filtered},
-                                                {"solved", s.solved},
-                                                {"sent", s.sent}};
-    for (const auto& [k, v] : st) {
-      std::snprintf(buf, sizeof buf, ",\"%s\":%lld", k, static_cast<long long>(v));
-      json += buf;
-    }
-    json += "},\"joints\":[";
-    for (Eigen::Index j = 0; j < f.stretched.rows(); ++j) {
-      std::snprintf(buf, sizeof buf, "%s[%.4f,%.4f,%.4f]", j ? "," : "", f.stretched(j, 0),
-                    f.stretched(j, 1), f.stretched(j, 2));
-      json += buf;
-    }
-    json += "]}";
-    // Timed from the marker packet that released the pose: "packet in -> pose JSON out".
-    monitor->publish_event("pose", json, f.released_by_receipt);
-  }
-  if (osc_ && osc_->is_open()) {
-    OscPose op;
-    op.frame = f.index;
-    op.lookahead_s = f.lookahead_s;
-    op.stamps = f.stamps;
-    op.positions = &f.stretched;
-    op.rotations = &f.rotations;
-    if (!osc_->send(op)) impl_->osc_errors.fetch_add(1, std::memory_order_relaxed);
-  }
-  if (recorder_ && recorder_->recording()) {
-    auto r = std::make_shared<RecordItem>();
-    r->type = RecordType::kPose;
-    r->index = f.index;
-    r->capture_ns = f.stamps.capture;
-    r->channels = std::move(f.take_channels);
-    recorder_->submit(std::move(r));
-    if (f.markers) {
-      auto m = std::make_shared<RecordItem>();
-      m->type = RecordType::kMarkers;
-      m->index = f.markers->sequence;
-      m->capture_ns = f.stamps.capture;
-      m->markers = f.markers;
-      recorder_->submit(std::move(m));
-    }
-  }
-  const Nanos t1 = monotonic_now_ns();
-  impl_->capture_to_sent.add(t0 - f.stamps.capture);
-  impl_->added_latency.add(t0 - f.stamps.capture - static_cast<Nanos>(f.lookahead_s * 1e9));
-  // "Marker packet in -> pose JSON out": from the packet that released this pose.
-  if (f.released_by_receipt > 0) impl_->receipt_added.add(t0 - f.released_by_receipt);
-  last_output_ns_.store(t1);
-  poses_out_.fetch_add(1, std::memory_order_relaxed);
-  time_stage("pose_out", t0, t1);
 }
 
 void Pipeline::run_surface() {
@@ -803,7 +548,7 @@ void Pipeline::run_surface() {
   // rate, adding its own lookahead to the toon path.
   std::unique_ptr<surface::CageFilter> cage_filter;
   std::uint64_t version = ~0ull;
-  if (config_.surface.cage_filter) {
+  if (impl_->cage_exaggeration) {
     try {
       const auto b = surface::bounds(perf.mesh.V);
       surface::HumanoidCageOptions co;
@@ -814,7 +559,7 @@ void Pipeline::run_surface() {
       surface::HarmonicReport hr;
       const Eigen::MatrixXd W = surface::harmonic_coordinates(cage, perf.mesh.V, ho, &hr);
       surface::CageFilterParams cp;
-      cp.filter = filter_params(params_->get());
+      cp.filter = cage_filter_params(params_->get());
       cage_filter = std::make_unique<surface::CageFilter>(surface::reduce_weights(W, 16), cage.V,
                                                           impl_->rate_hz, cp);
       logger->info("cage filter: {} handles, harmonic coordinates on a {}x{}x{} grid in {:.2f} s",
@@ -824,10 +569,11 @@ void Pipeline::run_surface() {
     }
   }
   logger->info(
-      "surface: {} skinning of the template from the stretched joints ({} of {} template "
-      "joints solved){}",
-      config_.surface.skinning, impl_->retarget->matched_joints(), impl_->retarget->target_joints(),
-      cage_filter ? ", cage filter" : "");
+      "surface: {} skinning of the template from the {} joints ({} of {} template joints "
+      "matched){}",
+      config_.surface.skinning, cage_filter ? "captured" : "stylized (stretched)",
+      impl_->retarget->matched_joints(), impl_->retarget->target_joints(),
+      cage_filter ? ", cage filter (surface.exaggeration: cage)" : "");
   const Nanos render_period =
       static_cast<Nanos>(1e9 / std::max(1.0, std::min(config_.render.fps, impl_->rate_hz)));
   Nanos next_render = 0;
@@ -866,7 +612,7 @@ void Pipeline::run_surface() {
     const Nanos t0 = monotonic_now_ns();
     if (!cage_filter) {  // only the frames the renderer takes need a surface
       if (takes(*job)) {
-        impl_->retarget->map(job->stretched, job->root_rotation, mapped);
+        impl_->retarget->map(job->joints, job->root_rotation, mapped);
         skinner.pose_from_positions(job->root_rotation, mapped);
         skinner.skin(V);
         hand_on(std::move(job), V);
@@ -874,12 +620,12 @@ void Pipeline::run_surface() {
       time_stage("surface", t0, monotonic_now_ns());
       continue;
     }
-    impl_->retarget->map(job->stretched, job->root_rotation, mapped);
+    impl_->retarget->map(job->joints, job->root_rotation, mapped);
     skinner.pose_from_positions(job->root_rotation, mapped);
     if (params_->version() != version) {  // a frame boundary
       version = params_->version();
       surface::CageFilterParams cp = cage_filter->params();
-      cp.filter = filter_params(params_->get());
+      cp.filter = cage_filter_params(params_->get());
       cage_filter->set_params(cp);
     }
     skinner.skin(V);
@@ -1052,14 +798,14 @@ void Pipeline::run_render() {
     } else {
       frame.create(H, W, CV_8UC3);
       frame.setTo(cv::Scalar(255, 255, 255));
-      for (std::size_t j = 1; j < impl_->parents.size(); ++j) {
-        const int par = impl_->parents[j];
+      for (int j = 1; j < skeleton_.size(); ++j) {
+        const int par = skeleton_.joint(j).parent;
         auto px = [&](int k) {
           const cv::Point2d q =
-              camera.project({job->stretched(k, 0), job->stretched(k, 1), job->stretched(k, 2)});
+              camera.project({job->joints(k, 0), job->joints(k, 1), job->joints(k, 2)});
           return cv::Point(static_cast<int>(q.x), static_cast<int>(q.y));
         };
-        cv::line(frame, px(par), px(static_cast<int>(j)), cv::Scalar(160, 60, 30), 6, cv::LINE_AA);
+        cv::line(frame, px(par), px(j), cv::Scalar(160, 60, 30), 6, cv::LINE_AA);
       }
     }
     const Nanos t1 = monotonic_now_ns();
@@ -1094,8 +840,16 @@ void Pipeline::run_toon_output() {
                             job->stamps.capture + static_cast<Nanos>(job->lookahead_s * 1e9));
       // The toon frame's stamps (issue: latency you can see), as the pose events carry theirs.
       const auto& st = job->stamps;
+      // The skeleton the figure was skinned from, as the pose events give it (units, joints).
+      nlohmann::json joints = nlohmann::json::array();
+      for (const int j : impl_->joints.joints) {
+        joints.push_back({job->joints(j, 0) / impl_->metres_per_unit,
+                          job->joints(j, 1) / impl_->metres_per_unit,
+                          job->joints(j, 2) / impl_->metres_per_unit});
+      }
       nlohmann::json ev{{"frame", job->index},
                         {"lookahead_ms", job->lookahead_s * 1e3},
+                        {"joints", std::move(joints)},
                         {"stamps",
                          {{"capture", st.capture},
                           {"receipt", st.receipt},
@@ -1133,13 +887,15 @@ std::shared_ptr<const std::string> Pipeline::latest_jpeg() const {
 
 TakeSetup Pipeline::take_setup() const {
   TakeSetup t;
-  t.skeleton = impl_->take_skeleton;
+  t.skeleton = impl_->stylize->take_skeleton();
   t.frame_time = 1.0 / impl_->rate_hz;
   // The raw markers are recorded by set index when the source's ids are set indices, else by
-  // the source's own ids (a file's labels).
-  t.marker_labels = impl_->marker_set.labels();
-  if (impl_->devices) {
-    if (auto labels = impl_->devices->marker_labels(); !labels.empty()) t.marker_labels = labels;
+  // the source's own ids (a file's labels); a skeletal source has none.
+  if (!impl_->solve->skeletal()) {
+    t.marker_labels = impl_->solve->marker_set().labels();
+    if (impl_->devices) {
+      if (auto labels = impl_->devices->marker_labels(); !labels.empty()) t.marker_labels = labels;
+    }
   }
   t.marker_rate_hz = impl_->rate_hz;
   t.video_fps = std::min(config_.render.fps, impl_->rate_hz);
@@ -1150,7 +906,7 @@ TakeSetup Pipeline::take_setup() const {
 }
 
 std::string Pipeline::skeleton_json() const {
-  nlohmann::json j{{"names", impl_->names}, {"parents", impl_->parents}};
+  nlohmann::json j{{"names", impl_->joints.names}, {"parents", impl_->joints.parents}};
   return j.dump();
 }
 
@@ -1170,7 +926,16 @@ nlohmann::json Pipeline::status() const {
   j["lookahead_ms"] = lookahead_s_.load() * 1e3;
   j["lookahead_frames"] = static_cast<int>(lookahead_s_.load() * impl_->rate_hz + 0.5);
   j["marker_rate_hz"] = impl_->rate_hz;
-  j["marker_set"] = impl_->marker_set.name;
+  if (impl_->solve) {
+    j["pose_source"] = impl_->solve->skeletal() ? "skeleton" : "markers";
+    if (!impl_->solve->skeletal()) j["marker_set"] = impl_->solve->marker_set().name;
+    j["bad_pose_frames"] = impl_->solve->bad_frames();
+  }
+  if (impl_->stylize) {
+    j["stylizer"] = {{"failed_solves", impl_->stylize->failed_solves()},
+                     {"rejected_params", impl_->stylize->rejected_params()}};
+  }
+  j["surface_exaggeration"] = config_.surface.exaggeration;
   j["colour"] = {{"frames", impl_->colour_frames.load()},
                  {"deferred", impl_->colour_deferred.load()},
                  {"errors", impl_->colour_errors.load()},
@@ -1178,7 +943,7 @@ nlohmann::json Pipeline::status() const {
                  {"instants_with_cameras", impl_->sync_frames_with_cameras.load()}};
   j["poses_out"] = poses_out_.load();
   j["toon_frames_out"] = toon_out_.load();
-  j["filter_skipped_frames"] = impl_->filter_skipped.load();
+  j["filter_skipped_frames"] = impl_->stylize ? impl_->stylize->skipped_frames() : 0;
   j["render_deferred_frames"] = impl_->render_deferred.load();
   j["renderer"] = impl_->renderer_name;
   nlohmann::json devices = impl_->devices ? impl_->devices->status() : nlohmann::json::array();

@@ -3,10 +3,12 @@
 // driver or an upstream stage):
 //
 //   devices (StageDevices: marker source, cameras, sync line; the drivers' own threads)
-//     ─► ingest queue ─► pose thread: synchronise ─► solve (markers→skeleton) ─► filter
-//        (rolling-window LoG, lookahead L) ─► stretch (skeletal Laplacian) ─► pose output (SSE,
-//        OSC, recorder)
-//                       └─► surface (skin, cage filter) ─► render (toon + JPEG)
+//     ─► ingest queue ─► pose thread: synchronise ─► the pose stages (pose_stage.hpp):
+//        solve (markers → a rotation for every joint, or a skeletal source's own pose) ─►
+//        stylize (core's SkeletalStylizer: LoG on rotations, FK, Laplacian stretch, lookahead L)
+//        ─► pose output (SSE, OSC, VMC, recorder)
+//                       └─► surface (skin the stretched skeleton; the cage filter only when
+//                           surface.exaggeration is cage) ─► render (toon + JPEG)
 //                              ─► toon output: MJPEG, recorder
 //   pose thread ─► colour (synchronised camera frames → rho, diffusion–contraction) ─► surface
 //
@@ -43,34 +45,17 @@
 #include "firmware-host/daemon/bounded_queue.hpp"
 #include "firmware-host/daemon/config.hpp"
 #include "firmware-host/daemon/latency_stats.hpp"
+#include "firmware-host/daemon/params_store.hpp"
+#include "firmware-host/daemon/pose_stage.hpp"
 #include "firmware-host/daemon/recorder.hpp"
 
 namespace toonstage::host {
 
 class MonitorServer;
 class OscSender;
+class VmcSender;
 
-// The live parameters shared by the API, SIGHUP and the pipeline stages.
-class ParamsStore {
- public:
-  explicit ParamsStore(LiveParams p = {}) : params_(std::move(p)) {}
-  LiveParams get() const {
-    std::lock_guard lock(mutex_);
-    return params_;
-  }
-  std::uint64_t version() const { return version_.load(std::memory_order_acquire); }
-  bool apply(const nlohmann::json& patch, std::string* error);
-  void replace(const LiveParams& p);
-
- private:
-  mutable std::mutex mutex_;
-  LiveParams params_;
-  std::atomic<std::uint64_t> version_{0};
-};
-
-struct PipelineFrame;
 struct RenderJob;
-using FramePtr = std::shared_ptr<PipelineFrame>;
 using RenderPtr = std::shared_ptr<RenderJob>;
 
 struct PipelineOptions {
@@ -96,6 +81,7 @@ class Pipeline {
   // The monitor may come after start() (it serves the running pipeline's status).
   void set_monitor(MonitorServer* m) { monitor_.store(m, std::memory_order_release); }
   void set_osc(OscSender* o) { osc_ = o; }
+  void set_vmc(VmcSender* v) { vmc_ = v; }
   void set_recorder(Recorder* r) { recorder_ = r; }
 
   // Builds the performer/skeleton, opens the sources and starts every stage thread.
@@ -107,7 +93,9 @@ class Pipeline {
   bool finished() const;
 
   const motion::Skeleton& skeleton() const { return skeleton_; }
-  std::vector<std::string> joint_names() const;  // unique names (end sites as Parent_End)
+  // The joints the pose messages carry (the non-end joints of skeleton()): names and parents.
+  std::vector<std::string> joint_names() const;
+  const PoseJoints& pose_joints() const;
   TakeSetup take_setup() const;
   std::string skeleton_json() const;
 
@@ -128,7 +116,6 @@ class Pipeline {
  private:
   struct Impl;
   void run_pose();
-  void send_pose(PipelineFrame& f);
   void run_colour();
   void run_surface();
   void run_render();
@@ -140,6 +127,7 @@ class Pipeline {
   PipelineOptions options_;
   std::atomic<MonitorServer*> monitor_{nullptr};
   OscSender* osc_ = nullptr;
+  VmcSender* vmc_ = nullptr;
   Recorder* recorder_ = nullptr;
   std::unique_ptr<Impl> impl_;
   motion::Skeleton skeleton_;

@@ -310,6 +310,14 @@ std::vector<std::string> StageDevices::marker_labels() const {
   return markers_ ? markers_->labels() : std::vector<std::string>{};
 }
 
+const drivers::SkeletalStream* StageDevices::skeletal() const {
+  return markers_ ? markers_->skeletal() : nullptr;
+}
+
+bool StageDevices::markers_finished() const {
+  return markers_ && markers_->finished();
+}
+
 std::vector<StageDevices::Counts> StageDevices::counts() const {
   std::vector<Counts> out;
   auto add = [&](const std::string& name, const drivers::Health& h) {

@@ -64,6 +64,10 @@ class StageDevices {
   // by marker id (empty: ids are the marker set's order). Valid after open().
   double marker_rate_hz() const;
   std::vector<std::string> marker_labels() const;
+  // A skeletal source's stream (its skeleton, rate and units), or null. Valid after open().
+  const drivers::SkeletalStream* skeletal() const;
+  // The marker source is finite (a file played once) and has delivered its last frame.
+  bool markers_finished() const;
   // [{name, kind, backend, state, fps, frames, drops, errors, ...}] for /api/status.
   nlohmann::json status() const;
   // Sum of the devices' drops and errors (for the metrics page), by device name.

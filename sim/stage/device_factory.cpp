@@ -93,7 +93,6 @@ Status make_marker_source(const MarkerSourceSpec& spec,
     po.id = spec.id;
     po.backend = spec.backend;
     po.file = spec.file;
-    po.marker_set = spec.marker_set;
     po.loop = spec.loop;
     po.realtime = spec.realtime;
     po.max_frames = spec.max_frames;

@@ -31,7 +31,7 @@ struct MarkerSourceSpec {
   // /dev/ttyACM0 opens a hub that enumerates as a CDC-ACM serial device instead.
   std::string device;
   std::filesystem::path file;        // playback
-  std::filesystem::path marker_set;  // bvh-playback and the emulator ("" = CMU-31)
+  std::filesystem::path marker_set;  // the emulator ("" = CMU-31)
   bool loop = true;
   bool realtime = true;
   std::uint64_t max_frames = 0;  // stop after this many frames (0: endless / the file)

@@ -134,7 +134,14 @@ TEST_P(MarkerContract, DeliversOrderedFramesWithDeviceAndHostTimes) {
   const auto& f = frames.got;
   for (std::size_t i = 0; i < f.size(); ++i) {
     EXPECT_EQ(f[i]->source, "contract");
-    EXPECT_FALSE(f[i]->markers.empty());
+    // Markers, or for a skeletal source a pose of its skeleton.
+    if (const auto* sk = src->skeletal()) {
+      EXPECT_TRUE(f[i]->markers.empty());
+      EXPECT_EQ(f[i]->pose.size(), static_cast<std::size_t>(sk->skeleton.channel_count()));
+    } else {
+      EXPECT_FALSE(f[i]->markers.empty());
+      EXPECT_TRUE(f[i]->pose.empty());
+    }
     EXPECT_GT(f[i]->host_receipt_ns, 0);
     if (i == 0) continue;
     EXPECT_EQ(f[i]->sequence, f[i - 1]->sequence + 1);
@@ -200,6 +207,30 @@ TEST(C3dPlayback, CarriesTheFilesPointsValidityAndUnits) {
   EXPECT_FALSE(frames.got[10]->markers[1].valid());
   EXPECT_TRUE(frames.got[11]->markers[1].valid());
   EXPECT_EQ(frames.got[59]->device_time_us, std::llround(59 * 1e6 / 240.0));
+}
+
+TEST(BvhPlayback, PlaysTheClipsOwnSkeletonAndChannels) {
+  const auto clip = motion::read_bvh(files().path() / "performer.bvh");
+  PlaybackOptions o;
+  o.backend = "bvh-playback";
+  o.file = files().path() / "performer.bvh";
+  o.realtime = false;
+  o.loop = false;
+  PlaybackMarkerSource src(o);
+  Frames frames;
+  ASSERT_TRUE(src.start(frames.callback())) << src.health().last_error;
+  ASSERT_TRUE(wait_for([&] { return src.finished(); }));
+  src.stop();
+  ASSERT_NE(src.skeletal(), nullptr);
+  EXPECT_EQ(src.skeletal()->skeleton.size(), clip.skeleton.size());
+  EXPECT_EQ(src.skeletal()->rate_hz, clip.rate());
+  ASSERT_EQ(frames.size(), static_cast<std::size_t>(clip.frame_count()));
+  for (int t = 0; t < clip.frame_count(); t += 7) {
+    const auto want = clip.frame(t);
+    EXPECT_EQ(frames.got[static_cast<std::size_t>(t)]->sequence, static_cast<std::uint64_t>(t));
+    EXPECT_EQ(frames.got[static_cast<std::size_t>(t)]->pose,
+              std::vector<double>(want.begin(), want.end()));
+  }
 }
 
 TEST(C3dPlayback, ReadsARealViconFile) {

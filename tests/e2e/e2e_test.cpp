@@ -6,6 +6,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include <cstdlib>
+#include <map>
 #include <regex>
 
 #include "core/motion/bvh.hpp"
@@ -234,10 +235,45 @@ TEST(E2E, OscdumpReceivesPoseBundlesAtTheStageRate) {
   }
   const std::string s = slurp(dir.path() / "dump.txt");
   EXPECT_NE(s.find("/toonstage/joint/Hips/position fff"), std::string::npos);
-  // Orientation is solved for the root (a rigid fit of its markers); other joints are positions.
+  // Every joint's rotation is solved from the markers (a per-segment rigid fit) and goes out.
   EXPECT_NE(s.find("/toonstage/joint/Hips/rotation ffff"), std::string::npos);
-  EXPECT_EQ(s.find("/toonstage/joint/LeftHand/rotation"), std::string::npos);
+  EXPECT_NE(s.find("/toonstage/joint/LeftHand/rotation ffff"), std::string::npos);
+  EXPECT_NE(s.find("/toonstage/joint/RightLeg/rotation ffff"), std::string::npos);
   EXPECT_NE(s.find("/toonstage/stamps hhhhhhhh"), std::string::npos);
+}
+
+// The VMC protocol as a VMC receiver gets it, decoded by liblo's oscdump.
+TEST(E2E, VmcReceiversGetTheCartoonPose) {
+  if (!have("oscdump")) GTEST_SKIP() << "oscdump (liblo-tools) is not installed";
+  const int port = free_port(SOCK_DGRAM);
+  test::TempDir dir("vmcdump");
+  Child dump({"/usr/bin/oscdump", std::to_string(port)}, dir.path() / "dump.txt");
+  StageOptions o;
+  o.cameras = false;
+  o.extra = "vmc: {enabled: true, host: 127.0.0.1, port: " + std::to_string(port) + "}\n";
+  Daemon d(o);
+  ASSERT_TRUE(d.ready()) << d.child().log();
+  ASSERT_TRUE(d.wait_poses(60)) << d.child().log();
+  std::this_thread::sleep_for(300ms);
+  const std::string s = slurp(dir.path() / "dump.txt");
+  EXPECT_NE(s.find("/VMC/Ext/Root/Pos sfffffff \"root\""), std::string::npos) << s.substr(0, 400);
+  for (const char* bone : {"Hips", "Spine", "Chest", "Neck", "Head", "LeftUpperArm", "LeftLowerArm",
+                           "LeftHand", "RightUpperLeg", "RightLowerLeg", "RightFoot"})
+    EXPECT_NE(s.find("/VMC/Ext/Bone/Pos sfffffff \"" + std::string(bone) + "\""), std::string::npos)
+        << bone;
+  EXPECT_NE(s.find("/VMC/Ext/OK i 1"), std::string::npos);
+  EXPECT_NE(s.find("/VMC/Ext/T f"), std::string::npos);
+  // Unit quaternions: the last four floats of a bone message.
+  const std::regex bone_re(
+      R"(/VMC/Ext/Bone/Pos sfffffff "LeftLowerArm" (\S+) (\S+) (\S+) (\S+) (\S+) (\S+) (\S+))");
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(s, m, bone_re));
+  double n2 = 0;
+  for (int k = 4; k <= 7; ++k) n2 += std::stod(m[k]) * std::stod(m[k]);
+  EXPECT_NEAR(n2, 1.0, 1e-4);
+  const auto st = d.get_json("/api/status");
+  EXPECT_GT(st["vmc"]["sent"].get<int>(), 30);
+  EXPECT_GE(st["vmc"]["bones"].get<int>(), 20);
 }
 
 TEST(E2E, TakeStoppedBySigtermIsAValidBvh) {
@@ -375,8 +411,87 @@ TEST(E2E, SystemdUnitVerifies) {
   EXPECT_EQ(slurp(dir.path() / "out"), "") << "warnings from systemd-analyze";
 }
 
-// Real files through the playback drivers and the marker solve (../shared/data).
-TEST(E2E, PlaysACmuBvhClipThroughTheMarkerSolve) {
+// One implementation of §3: a clip played through the daemon gives, frame for frame, the joints
+// `toonstage stretch CLIP -o OUT.bvh` writes (both at their defaults, no filter/stretch keys).
+void expect_daemon_equals_cli(const fs::path& clip_file) {
+  test::TempDir dir("equivalence");
+  const fs::path out = dir.path() / "out.bvh";
+  Child cli({TOONSTAGE_BIN, "stretch", clip_file.string(), "-o", out.string()},
+            dir.path() / "cli.log");
+  const auto rc = cli.wait(120s);
+  ASSERT_TRUE(rc.has_value() && *rc == 0) << cli.log();
+  const motion::MotionClip clip = motion::read_bvh(clip_file);
+  const motion::MotionClip want = motion::read_bvh(out);
+  ASSERT_EQ(want.frame_count(), clip.frame_count());
+  const Eigen::MatrixX3d rest = motion::rest_positions(clip.skeleton);
+  const double height = (rest.colwise().maxCoeff() - rest.colwise().minCoeff()).maxCoeff();
+
+  StageOptions o;
+  o.markers = "{backend: bvh-playback, file: \"" + clip_file.string() + "\", loop: false}";
+  o.cameras = false;
+  Daemon d(o);
+  ASSERT_TRUE(d.ready()) << d.child().log();
+  // The skeleton of the pose stream: the BVH's non-end joints in file order.
+  const auto sk = d.get_json("/api/skeleton");
+  ASSERT_TRUE(sk.is_object());
+  std::vector<int> joints;
+  for (int j = 0; j < clip.skeleton.size(); ++j)
+    if (!clip.skeleton.joint(j).is_end_site) joints.push_back(j);
+  ASSERT_EQ(sk["names"].size(), joints.size());
+  for (std::size_t k = 0; k < joints.size(); ++k)
+    EXPECT_EQ(sk["names"][k], clip.skeleton.joint(joints[k]).name);
+  // Every pose event until the clip's last frame.
+  std::map<int, nlohmann::json> poses;
+  auto c = d.client();
+  c.set_read_timeout(30, 0);
+  std::string buffer;
+  c.Get("/events", [&](const char* data, std::size_t n) {
+    buffer.append(data, n);
+    std::size_t end;
+    while ((end = buffer.find("\n\n")) != std::string::npos) {
+      const std::string ev = buffer.substr(0, end);
+      buffer.erase(0, end + 2);
+      if (ev.rfind("event: pose\ndata: ", 0) != 0) continue;
+      auto j = nlohmann::json::parse(ev.substr(18), nullptr, false);
+      if (!j.is_object()) continue;
+      const int frame = j["frame"].get<int>();  // before the move (C++17 evaluates `= x` first)
+      poses[frame] = std::move(j);
+    }
+    return poses.size() < static_cast<std::size_t>(clip.frame_count()) &&
+           !poses.count(clip.frame_count() - 1);
+  });
+  ASSERT_EQ(poses.size(), static_cast<std::size_t>(clip.frame_count()))
+      << "the stream's frames: each clip frame once, 0-based";
+  double worst = 0.0;
+  int worst_frame = -1;
+  for (int t = 0; t < clip.frame_count(); ++t) {
+    const Eigen::MatrixX3d p = motion::joint_positions(want.skeleton, want.frame(t));
+    const auto& got = poses.at(t)["joints"];
+    ASSERT_EQ(got.size(), joints.size());
+    ASSERT_EQ(poses.at(t)["rotations"].size(), joints.size());
+    for (std::size_t k = 0; k < joints.size(); ++k)
+      for (int a = 0; a < 3; ++a) {
+        const double e = std::abs(got[k][a].get<double>() - p(joints[k], a));
+        if (e > worst) worst = e, worst_frame = t;
+      }
+  }
+  EXPECT_LE(worst, 1e-4 * height) << "frame " << worst_frame << ", skeleton height " << height;
+  const auto s = d.get_json("/api/status");
+  EXPECT_EQ(s["pose_source"], "skeleton");
+  EXPECT_EQ(s["devices"][0]["backend"], "bvh-playback");
+}
+
+TEST(E2E, TheDaemonOnACmuClipGivesWhatTheCliWrites) {
+  for (const char* clip :
+       {"bvh/cmu_02_04_jump.bvh", "bvh/cmu_12_01_walk.bvh", "bvh/bvh_test1.bvh"}) {
+    const auto f = test::shared_data_file(clip);
+    if (!f) GTEST_SKIP() << test::skip_reason();
+    SCOPED_TRACE(clip);
+    expect_daemon_equals_cli(*f);
+  }
+}
+
+TEST(E2E, PlaysABvhClipAtItsOwnRate) {
   const auto f = test::shared_data_file("bvh/cmu_02_04_jump.bvh");
   if (!f) GTEST_SKIP() << test::skip_reason();
   StageOptions o;
@@ -387,9 +502,7 @@ TEST(E2E, PlaysACmuBvhClipThroughTheMarkerSolve) {
   ASSERT_TRUE(d.wait_poses(120)) << d.child().log();
   const auto s = d.get_json("/api/status");
   EXPECT_NEAR(s["marker_rate_hz"].get<double>(), 120.0, 0.01) << "the file's own Frame Time";
-  EXPECT_EQ(s["devices"][0]["backend"], "bvh-playback");
   EXPECT_EQ(s["devices"][0]["state"], "streaming");
-  EXPECT_EQ(s["marker_set"], "cmu-31");
 }
 
 TEST(E2E, AC3dOfAnotherLabsMarkerSetIsRefusedNamingTheKey) {
@@ -405,6 +518,51 @@ TEST(E2E, AC3dOfAnotherLabsMarkerSetIsRefusedNamingTheKey) {
   const std::string log = d.child().log();
   EXPECT_NE(log.find("markers.marker_set"), std::string::npos) << log;
   EXPECT_NE(log.find("missing: "), std::string::npos) << log;
+}
+
+// The LoG runs once: the toon figure is skinned from the stylized skeleton of the same frame, and
+// the toon path's lookahead is the pose path's (the cage filter is not stacked by default).
+TEST(E2E, TheToonFigureIsSkinnedFromThePoseStreamsSkeleton) {
+  StageOptions o;
+  Daemon d(o);
+  ASSERT_TRUE(d.ready()) << d.child().log();
+  ASSERT_TRUE(d.wait_poses(30)) << d.child().log();
+  std::map<std::uint64_t, nlohmann::json> poses;
+  std::vector<nlohmann::json> toons;
+  auto c = d.client();
+  std::string buffer;
+  c.Get("/events", [&](const char* data, std::size_t n) {
+    buffer.append(data, n);
+    std::size_t end;
+    while ((end = buffer.find("\n\n")) != std::string::npos) {
+      const std::string ev = buffer.substr(0, end);
+      buffer.erase(0, end + 2);
+      const bool pose = ev.rfind("event: pose\ndata: ", 0) == 0;
+      const bool toon = ev.rfind("event: toon\ndata: ", 0) == 0;
+      if (!pose && !toon) continue;
+      auto j = nlohmann::json::parse(ev.substr(18), nullptr, false);
+      if (!j.is_object()) continue;
+      const auto frame = j["frame"].get<std::uint64_t>();  // before the move below
+      if (pose) poses[frame] = std::move(j);
+      if (toon) toons.push_back(std::move(j));
+    }
+    return toons.size() < 12;
+  });
+  ASSERT_GE(toons.size(), 12u);
+  int compared = 0;
+  for (const auto& t : toons) {
+    const auto it = poses.find(t["frame"].get<std::uint64_t>());
+    if (it == poses.end()) continue;  // the pose came before this client connected
+    ++compared;
+    EXPECT_NEAR(t["lookahead_ms"].get<double>(), it->second["lookahead_ms"].get<double>(), 1e-3);
+    const auto& a = t["joints"];
+    const auto& b = it->second["joints"];
+    ASSERT_EQ(a.size(), b.size());
+    for (std::size_t k = 0; k < a.size(); ++k)
+      for (int x = 0; x < 3; ++x) EXPECT_NEAR(a[k][x].get<double>(), b[k][x].get<double>(), 1e-5);
+  }
+  EXPECT_GE(compared, 8);
+  EXPECT_EQ(d.get_json("/api/status")["surface_exaggeration"], "none");
 }
 
 TEST(E2E, LiveParametersChangeWithoutRestartFromApiAndSighup) {

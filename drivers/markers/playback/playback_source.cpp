@@ -5,7 +5,7 @@
 #include "core/common/log.hpp"
 #include "core/motion/bvh.hpp"
 #include "core/motion/c3d.hpp"
-#include "core/motion/marker_set.hpp"
+#include "core/motion/marker_set.hpp"  // kCmuMetresPerUnit
 
 namespace toonstage::drivers {
 namespace {
@@ -35,6 +35,8 @@ PlaybackMarkerSource::~PlaybackMarkerSource() {
 Status PlaybackMarkerSource::open() {
   if (opened_) return Status::ok();
   frames_.clear();
+  poses_.clear();
+  skeletal_.reset();
   try {
     if (options_.backend == "c3d-playback") {
       const motion::C3dFile f = motion::read_c3d(options_.file);
@@ -59,9 +61,6 @@ Status PlaybackMarkerSource::open() {
       }
     } else if (options_.backend == "bvh-playback") {
       const motion::MotionClip clip = motion::read_bvh(options_.file);
-      const motion::MarkerSet set = options_.marker_set.empty()
-                                        ? motion::cmu31_marker_set()
-                                        : motion::load_marker_set(options_.marker_set);
       double scale = options_.metres_per_unit;
       if (scale <= 0) {
         // A person is 1-2 m tall; a rest pose spanning more than 5 units is not in metres, and
@@ -70,19 +69,12 @@ Status PlaybackMarkerSource::open() {
         const double extent = (rest.colwise().maxCoeff() - rest.colwise().minCoeff()).maxCoeff();
         scale = extent > 5.0 ? motion::kCmuMetresPerUnit : 1.0;
       }
-      const motion::MarkerBinding binding = motion::bind_marker_set(set, clip.skeleton, scale);
       native_rate_ = clip.rate();
-      labels_ = binding.labels;
-      frames_.resize(static_cast<std::size_t>(clip.frame_count()));
+      skeletal_ = SkeletalStream{clip.skeleton, clip.rate(), scale};
+      poses_.resize(static_cast<std::size_t>(clip.frame_count()));
       for (int t = 0; t < clip.frame_count(); ++t) {
-        const Eigen::MatrixX3d v = motion::virtual_markers(binding, clip.frame(t));
-        auto& fr = frames_[static_cast<std::size_t>(t)];
-        fr.resize(static_cast<std::size_t>(v.rows()));
-        for (Eigen::Index m = 0; m < v.rows(); ++m) {
-          fr[static_cast<std::size_t>(m)].id = static_cast<std::uint32_t>(m);
-          fr[static_cast<std::size_t>(m)].position = (v.row(m).transpose() * scale).cast<float>();
-          fr[static_cast<std::size_t>(m)].residual = 0.0f;
-        }
+        const auto f = clip.frame(t);
+        poses_[static_cast<std::size_t>(t)].assign(f.begin(), f.end());
       }
     } else {
       return {Status::Code::kInvalidArgument,
@@ -95,7 +87,7 @@ Status PlaybackMarkerSource::open() {
                                                    : Status::Code::kNotFound,
             options_.id + ": " + e.what()};
   }
-  if (frames_.empty())
+  if (frame_count() == 0)
     return {Status::Code::kInvalidArgument,
             options_.id + ": " + options_.file.string() + ": no frames"};
   if (!(native_rate_ > 0) || native_rate_ > 100000)
@@ -103,8 +95,13 @@ Status PlaybackMarkerSource::open() {
             options_.id + ": " + options_.file.string() + ": bad frame rate"};
   opened_ = true;
   health_.set_state(DeviceState::kOpen);
-  logger()->info("{}: {} frames of {} markers at {} Hz from {}", options_.id, frames_.size(),
-                 labels_.size(), native_rate_, options_.file.string());
+  if (skeletal_) {
+    logger()->info("{}: {} frames of a {}-joint skeleton at {} Hz from {}", options_.id,
+                   poses_.size(), skeletal_->skeleton.size(), native_rate_, options_.file.string());
+  } else {
+    logger()->info("{}: {} frames of {} markers at {} Hz from {}", options_.id, frames_.size(),
+                   labels_.size(), native_rate_, options_.file.string());
+  }
   return Status::ok();
 }
 
@@ -135,7 +132,7 @@ void PlaybackMarkerSource::run() {
   const stage::Nanos t0 = stage::monotonic_now_ns();
   for (std::uint64_t k = 0;; ++k) {
     if (options_.max_frames && k >= options_.max_frames) break;
-    if (!options_.loop && k >= frames_.size()) break;
+    if (!options_.loop && k >= frame_count()) break;
     const auto due =
         t0 + static_cast<stage::Nanos>(std::llround(static_cast<double>(k) * 1e9 / rate));
     {
@@ -151,7 +148,11 @@ void PlaybackMarkerSource::run() {
     f->device_time_us =
         static_cast<std::int64_t>(std::llround(static_cast<double>(k) * 1e6 / rate));
     f->host_receipt_ns = stage::monotonic_now_ns();
-    f->markers = frames_[k % frames_.size()];
+    if (skeletal_) {
+      f->pose = poses_[k % poses_.size()];
+    } else {
+      f->markers = frames_[k % frames_.size()];
+    }
     health_.on_frame(f->host_receipt_ns);
     if (on_frame_) {
       try {
@@ -181,6 +182,10 @@ void PlaybackMarkerSource::close() {
   health_.set_state(DeviceState::kClosed);
 }
 
+std::size_t PlaybackMarkerSource::frame_count() const {
+  return skeletal_ ? poses_.size() : frames_.size();
+}
+
 Health PlaybackMarkerSource::health() const {
   return health_.snapshot();
 }
@@ -191,8 +196,12 @@ DeviceInfo PlaybackMarkerSource::info() const {
   d.id = options_.id;
   d.model = options_.file.filename().string();
   d.details["file"] = options_.file.string();
-  d.details["frames"] = std::to_string(frames_.size());
-  d.details["markers"] = std::to_string(labels_.size());
+  d.details["frames"] = std::to_string(frame_count());
+  if (skeletal_) {
+    d.details["joints"] = std::to_string(skeletal_->skeleton.size());
+  } else {
+    d.details["markers"] = std::to_string(labels_.size());
+  }
   d.details["rate_hz"] = std::to_string(native_rate_);
   d.details["realtime"] = options_.realtime ? "yes" : "no";
   return d;

@@ -1,12 +1,14 @@
 #pragma once
 // File playback as a MarkerSource: "c3d-playback" (the file's own labelled points and
-// residuals) and "bvh-playback" (virtual markers of a marker set on the clip's skeleton). Frames
-// come at the file's native rate (or `rate_hz`), in real time or as fast as the consumer takes
-// them, optionally looped. Positions are delivered in metres.
+// residuals, in metres) and "bvh-playback" (a skeletal source: the clip's own skeleton and
+// channels, in the file's units; skeletal()). Frames come at the file's native rate (or
+// `rate_hz`), in real time or as fast as the consumer takes them, optionally looped; the frame
+// sequence is the file's frame index (counting on past the end when looping).
 #include <atomic>
 #include <condition_variable>
 #include <filesystem>
 #include <mutex>
+#include <optional>
 #include <thread>
 
 #include "drivers/markers/marker_source.hpp"
@@ -17,7 +19,6 @@ struct PlaybackOptions {
   std::string id = "playback";
   std::string backend = "c3d-playback";  // or "bvh-playback"
   std::filesystem::path file;
-  std::filesystem::path marker_set;  // bvh: YAML marker set; "" = the built-in CMU-31 set
   // Metres per file unit; 0 = from the file (C3D POINT:UNITS; BVH: CMU cgspeed units when the
   // rest pose spans more than 5 units, else metres).
   double metres_per_unit = 0.0;
@@ -42,16 +43,19 @@ class PlaybackMarkerSource final : public MarkerSource {
   Health health() const override;
   DeviceInfo info() const override;
   std::vector<std::string> labels() const override { return labels_; }
-  std::size_t frame_count() const { return frames_.size(); }
-  bool finished() const { return finished_.load(); }
+  const SkeletalStream* skeletal() const override { return skeletal_ ? &*skeletal_ : nullptr; }
+  bool finished() const override { return finished_.load(); }
+  std::size_t frame_count() const;
 
  private:
   void run();
   PlaybackOptions options_;
   MarkerSettings settings_;
   double native_rate_ = 0.0;
-  std::vector<std::vector<stage::Marker>> frames_;  // decoded once at open()
+  std::vector<std::vector<stage::Marker>> frames_;  // decoded once at open() (C3D)
   std::vector<std::string> labels_;
+  std::optional<SkeletalStream> skeletal_;  // BVH: the clip's skeleton ...
+  std::vector<std::vector<double>> poses_;  // ... and its frames
   HealthTracker health_;
   MarkerCallback on_frame_;
   std::thread thread_;

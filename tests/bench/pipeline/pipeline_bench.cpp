@@ -59,7 +59,7 @@ void run(benchmark::State& state, bool realtime, bool render) {
     state.counters["toon_fps"] = static_cast<double>(p.toon_frames_out()) / wall;
     state.counters["cpu_cores"] = cpu / wall;
     state.counters["drops"] = static_cast<double>(p.total_drops());
-    for (const char* n : {"filter", "stretch", "surface", "render", "encode"}) {
+    for (const char* n : {"solve", "stylize", "pose_out", "surface", "render", "encode"}) {
       if (!render &&
           (std::string(n) == "surface" || std::string(n) == "render" || std::string(n) == "encode"))
         continue;
