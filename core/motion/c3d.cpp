@@ -116,16 +116,25 @@ std::optional<double> first_number(const C3dParameter* p) {
   return p->numbers.front();
 }
 
-void parse_parameters(const Bytes& b, std::uint64_t start, C3dFile& out) {
+// Walks the entries from `start` + 4 to `end`, the end of the parameter section (see
+// parameter_section_end). Every entry is checked against the section, not the file: a count a
+// dimension declares, the data, the name. The walk only moves forward, past each entry's data,
+// so what it stores is bounded by the section's size.
+void parse_parameters(const Bytes& b, std::uint64_t start, std::uint64_t end, C3dFile& out) {
   std::map<int, std::string> groups;
   struct Pending {
     int group_id;
     C3dParameter p;
   };
   std::vector<Pending> params;
+  auto need = [&](std::uint64_t at, std::uint64_t n, const std::string& what) {
+    if (at > end || n > end - at) {
+      b.fail(at, what + " runs past the end of the parameter section (byte " + std::to_string(end) +
+                     ")");
+    }
+  };
   std::uint64_t at = start + 4;
-  const std::uint64_t end = b.size();
-  for (int guard = 0; guard < 100000; ++guard) {
+  for (int guard = 0; guard < 1000000; ++guard) {
     if (at + 2 > end) {
       out.warnings.push_back("parameter section ends without a terminating entry");
       break;
@@ -134,12 +143,13 @@ void parse_parameters(const Bytes& b, std::uint64_t start, C3dFile& out) {
     const int id = b.i8(at + 1);
     if (nchars == 0) break;
     const std::uint64_t entry = at;
-    b.need(at + 2, static_cast<std::uint64_t>(nchars) + 2, "a parameter name");
+    need(at + 2, static_cast<std::uint64_t>(nchars) + 2, "a parameter name");
     std::string name(reinterpret_cast<const char*>(b.data() + at + 2),
                      static_cast<std::size_t>(nchars));
     const std::uint64_t next_at = at + 2 + static_cast<std::uint64_t>(nchars);
     const int next = b.i16(next_at);
-    std::uint64_t p = next_at + 2;
+    std::uint64_t p = next_at + 2;  // past the entry's fixed part and data, once read
+    std::string* description = nullptr;
     if (id < 0) {
       groups[-id] = trim(name);
     } else if (id > 0) {
@@ -148,26 +158,35 @@ void parse_parameters(const Bytes& b, std::uint64_t start, C3dFile& out) {
       C3dParameter& par = pend.p;
       par.name = trim(name);
       par.offset = entry;
+      need(p, 2, "parameter '" + par.name + "'");
       par.type = b.i8(p);
       if (par.type != -1 && par.type != 1 && par.type != 2 && par.type != 4) {
         b.fail(p, "parameter '" + par.name + "' has unknown data type " + std::to_string(par.type));
       }
       const int ndims = b.u8(p + 1);
       p += 2;
-      std::uint64_t count = 1;
-      for (int d = 0; d < ndims; ++d) {
-        const int dim = b.u8(p + static_cast<std::uint64_t>(d));
-        par.dimensions.push_back(dim);
-        count *= static_cast<std::uint64_t>(dim);
-        // Stop before the product can overflow: no parameter is larger than the file.
-        if (count > b.size()) {
-          b.fail(p + static_cast<std::uint64_t>(d),
-                 "parameter '" + par.name + "' declares more data than the file holds");
+      need(p, static_cast<std::uint64_t>(ndims), "the dimensions of parameter '" + par.name + "'");
+      const std::uint64_t room = end - (p + static_cast<std::uint64_t>(ndims));
+      for (int d = 0; d < ndims; ++d)
+        par.dimensions.push_back(b.u8(p + static_cast<std::uint64_t>(d)));
+      // A zero dimension makes an empty parameter (Vicon writes 80×0 string arrays), however
+      // large the others are.
+      const bool empty =
+          std::find(par.dimensions.begin(), par.dimensions.end(), 0) != par.dimensions.end();
+      std::uint64_t count = empty ? 0 : 1;
+      for (int d = 0; d < ndims && !empty; ++d) {
+        count *= static_cast<std::uint64_t>(par.dimensions[static_cast<std::size_t>(d)]);
+        // Every element takes at least a byte of the section: checked at each dimension, so the
+        // product can neither overflow nor size an allocation past what the section holds.
+        if (count > room) {
+          b.fail(
+              p + static_cast<std::uint64_t>(d),
+              "parameter '" + par.name + "' declares more data than the parameter section holds");
         }
       }
       p += static_cast<std::uint64_t>(ndims);
       const std::uint64_t elem = static_cast<std::uint64_t>(std::abs(par.type));
-      b.need(p, count * elem, ("data of parameter '" + par.name + "'").c_str());
+      need(p, count * elem, "data of parameter '" + par.name + "'");
       if (par.type == -1) {
         // Strings: the first dimension is the length, the rest count the strings.
         const std::size_t len =
@@ -191,18 +210,34 @@ void parse_parameters(const Bytes& b, std::uint64_t start, C3dFile& out) {
         }
       }
       p += count * elem;
-      if (p < end) {
-        const int dlen = b.u8(p);
-        if (p + 1 + static_cast<std::uint64_t>(dlen) <= end) {
-          par.description = trim(std::string(reinterpret_cast<const char*>(b.data() + p + 1),
-                                             static_cast<std::size_t>(dlen)));
-        }
-      }
       params.push_back(std::move(pend));
+      description = &params.back().p.description;
+    }
+    // `p` is the end of what the entry must hold; "next" has to point at or past it.
+    if (next < 0) {
+      b.fail(next_at, "negative offset to the next parameter (" + std::to_string(next) +
+                          ": the walk would go backwards)");
+    }
+    const std::uint64_t target = next_at + static_cast<std::uint64_t>(next);
+    if (next != 0 && target < p) {
+      b.fail(next_at, "offset to the next parameter (" + std::to_string(next) +
+                          ") points inside this entry, which runs to byte " + std::to_string(p));
+    }
+    // The description (a length byte and text), when it lies before the next entry and inside
+    // the section.
+    const std::uint64_t limit = next == 0 ? end : std::min(target, end);
+    if (description && p < limit) {
+      const auto dlen = static_cast<std::uint64_t>(b.u8(p));
+      if (p + 1 + dlen <= limit) {
+        *description = trim(std::string(reinterpret_cast<const char*>(b.data() + p + 1),
+                                        static_cast<std::size_t>(dlen)));
+      }
     }
     if (next == 0) break;
-    if (next < 0) b.fail(next_at, "negative offset to the next parameter");
-    at = next_at + static_cast<std::uint64_t>(next);
+    // A last entry whose "next" points past the section (common in files from SGI writers):
+    // the section ends there, whatever the bytes beyond it look like.
+    if (target >= end) break;
+    at = target;
   }
   for (auto& pend : params) {
     auto it = groups.find(pend.group_id);
@@ -269,7 +304,19 @@ C3dFile parse_c3d(std::span<const std::uint8_t> bytes, const std::string& name,
   const int analog_per_channel = b.u16(18);
   const float header_rate = b.f32(20);
 
-  parse_parameters(b, pstart, out);
+  // The parameter section ends where the header says the data starts. Its own block count (the
+  // third byte of the section) is used only when the header has no data block: writers get it
+  // wrong (c3d.org's Dance.c3d says 3 blocks and fills 6). Never past the file.
+  std::uint64_t pend = b.size();
+  if (const std::uint64_t d =
+          data_block > 0 ? static_cast<std::uint64_t>(data_block - 1) * kBlock : 0;
+      d > pstart) {
+    pend = d;
+  } else if (const int blocks = b.u8(pstart + 2); blocks > 0) {
+    pend = pstart + static_cast<std::uint64_t>(blocks) * kBlock;
+  }
+  pend = std::min<std::uint64_t>(pend, b.size());
+  parse_parameters(b, pstart, pend, out);
 
   out.point_scale = first_number(out.parameter("POINT", "SCALE")).value_or(header_scale);
   if (!std::isfinite(out.point_scale)) b.fail(12, "POINT:SCALE is not finite");

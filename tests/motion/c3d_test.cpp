@@ -308,3 +308,269 @@ TEST(C3dWriter, UnfinishedRecordingStillReads) {
   EXPECT_EQ(read_c3d(path).frame_count(), 4);
   EXPECT_THROW(w.append(xyz), Error);
 }
+
+// ---------------------------------------------------------------------------------------------
+// Files from other writers, built byte by byte (any byte order): a header, a parameter section
+// of the entries a test adds, and whatever data the test writes after it.
+
+namespace {
+
+class C3dBuilder {
+ public:
+  explicit C3dBuilder(C3dProcessor proc) : e_{proc, {}} {}
+  Encoder& enc() { return e_; }
+  std::vector<std::uint8_t>& bytes() { return e_.out; }
+
+  // The 512-byte header; the parameter section starts in block 2.
+  void header(int points, int analog, int first, int last, float scale, int data_block,
+              float rate) {
+    e_.u8(2);
+    e_.u8(0x50);
+    e_.u16(points);
+    e_.u16(analog);
+    e_.u16(first);
+    e_.u16(last);
+    e_.u16(0);
+    e_.f32(scale);
+    e_.u16(data_block);
+    e_.u16(0);
+    e_.f32(rate);
+    e_.pad();
+    e_.u8(1);
+    e_.u8(0x50);
+    e_.u8(0);  // block count: set by end_parameters()
+    e_.u8(static_cast<int>(e_.proc));
+  }
+  // Each returns the file offset of the entry's "next" word.
+  std::size_t group(int id, const std::string& n) {
+    e_.u8(static_cast<int>(n.size()));
+    e_.u8(-id);
+    for (char c : n) e_.u8(c);
+    const std::size_t at = e_.out.size();
+    e_.u16(3);
+    e_.u8(0);
+    return at;
+  }
+  std::size_t head(int id, const std::string& n, int type, const std::vector<int>& dims,
+                   int data_bytes) {
+    e_.u8(static_cast<int>(n.size()));
+    e_.u8(id);
+    for (char c : n) e_.u8(c);
+    const std::size_t at = e_.out.size();
+    e_.u16(static_cast<int>(2 + 2 + dims.size() + static_cast<std::size_t>(data_bytes) + 1));
+    e_.u8(type);
+    e_.u8(static_cast<int>(dims.size()));
+    for (int d : dims) e_.u8(d);
+    return at;
+  }
+  std::size_t i16(int id, const std::string& n, int v) {
+    const auto at = head(id, n, 2, {}, 2);
+    e_.u16(v);
+    e_.u8(0);
+    return at;
+  }
+  std::size_t f32(int id, const std::string& n, float v) {
+    const auto at = head(id, n, 4, {}, 4);
+    e_.f32(v);
+    e_.u8(0);
+    return at;
+  }
+  std::size_t strings(int id, const std::string& n, const std::vector<std::string>& v) {
+    std::size_t len = 1;
+    for (const auto& s : v) len = std::max(len, s.size());
+    const auto at = head(id, n, -1, {static_cast<int>(len), static_cast<int>(v.size())},
+                         static_cast<int>(len * v.size()));
+    for (auto s : v) {
+      s.resize(len, ' ');
+      for (char c : s) e_.u8(c);
+    }
+    e_.u8(0);
+    return at;
+  }
+  // Overwrites the "next" word at `at` (in the file's byte order).
+  void set_next(std::size_t at, int v) {
+    Encoder w{e_.proc, {}};
+    w.u16(v);
+    e_.out[at] = w.out[0];
+    e_.out[at + 1] = w.out[1];
+  }
+  // A terminating entry, then zeros up to the start of `data_block` (and the block count).
+  void end_parameters(int data_block, bool terminate = true) {
+    if (terminate) {
+      e_.u8(0);
+      e_.u8(0);
+    }
+    const std::size_t data_start = static_cast<std::size_t>(data_block - 1) * 512;
+    EXPECT_LE(e_.out.size(), data_start);
+    while (e_.out.size() < data_start) e_.u8(0);
+    e_.out[512 + 2] = static_cast<std::uint8_t>(data_block - 2);
+  }
+  void pad_to_block(int block) {
+    while (e_.out.size() < static_cast<std::size_t>(block - 1) * 512) e_.u8(0);
+  }
+
+ private:
+  Encoder e_;
+};
+
+// One marker "M" at (t, 2t, 3t) for `frames` frames (float storage), POINT:* and a rate of 100 Hz.
+// Returns the offset of POINT:LABELS's "next" word (the last entry before the terminator).
+std::size_t point_parameters(C3dBuilder& b, int frames) {
+  b.group(1, "POINT");
+  b.i16(1, "USED", 1);
+  b.f32(1, "SCALE", -1.0f);
+  b.f32(1, "RATE", 100.0f);
+  b.i16(1, "FRAMES", frames);
+  return b.strings(1, "LABELS", {"M"});
+}
+
+void point_frames(C3dBuilder& b, int frames) {
+  for (int t = 0; t < frames; ++t) {
+    b.enc().f32(static_cast<float>(t));
+    b.enc().f32(static_cast<float>(2 * t));
+    b.enc().f32(static_cast<float>(3 * t));
+    b.enc().f32(0.0f);
+  }
+}
+
+std::string error_text(const std::vector<std::uint8_t>& bytes) {
+  try {
+    parse_c3d(bytes, "bad.c3d");
+  } catch (const ParseError& e) {
+    return e.what();
+  }
+  return "(no ParseError)";
+}
+
+const C3dProcessor kByteOrders[] = {C3dProcessor::kIntel, C3dProcessor::kMips};
+
+}  // namespace
+
+TEST(C3dParameterWalk, StopsAtTheEndOfTheParameterSection) {
+  // SGI writers leave the last parameter's "next" pointing past the section: the walk must end
+  // there, not read the data section as parameters ("unknown data type" deep in the file).
+  for (auto proc : kByteOrders) {
+    SCOPED_TRACE(to_string(proc));
+    C3dBuilder b(proc);
+    b.header(1, 0, 1, 3, -1.0f, 4, 100.0f);
+    const std::size_t last = point_parameters(b, 3);
+    b.end_parameters(4, /*terminate=*/false);
+    const std::size_t data = 3 * 512;
+    b.set_next(last, static_cast<int>(data - last));  // lands on the first frame
+    // The first frame's bytes read as an entry "X" of group 1 with data type 7.
+    b.enc().u8(1);
+    b.enc().u8(1);
+    b.enc().u8('X');
+    b.enc().u16(5);
+    b.enc().u8(7);
+    b.enc().u8(0);
+    b.enc().u8(0);
+    for (int k = 0; k < 8; ++k) b.enc().u8(0);
+    point_frames(b, 2);
+    const C3dFile c = parse_c3d(b.bytes(), "sgi.c3d");
+    EXPECT_EQ(c.labels, std::vector<std::string>{"M"});
+    ASSERT_EQ(c.frame_count(), 3);
+    EXPECT_EQ(c.point(2, 0), Eigen::Vector3d(1, 2, 3));
+    EXPECT_EQ(c.parameters.size(), 5u);  // POINT's five, nothing from the data section
+    EXPECT_EQ(c.parameter("POINT", "X"), nullptr);
+    EXPECT_TRUE(c.warnings.empty());
+  }
+}
+
+TEST(C3dParameterWalk, NextOffsetInsideTheEntryIsAnErrorAtItsOffset) {
+  for (auto proc : kByteOrders) {
+    SCOPED_TRACE(to_string(proc));
+    // A group whose "next" (1) points into its own "next" word.
+    {
+      C3dBuilder b(proc);
+      b.header(1, 0, 1, 1, -1.0f, 4, 100.0f);
+      const std::size_t g = b.group(1, "POINT");
+      b.i16(1, "USED", 1);
+      b.end_parameters(4);
+      point_frames(b, 1);
+      b.set_next(g, 1);
+      EXPECT_EQ(error_offset(b.bytes()), g);
+      EXPECT_NE(error_text(b.bytes()).find("inside"), std::string::npos) << error_text(b.bytes());
+    }
+    // A string parameter whose "next" points into its own data, where the characters spell
+    // another valid entry: read as it is, the walk would pick up a parameter that is not there.
+    {
+      C3dBuilder b(proc);
+      b.header(1, 0, 1, 1, -1.0f, 4, 100.0f);
+      point_parameters(b, 1);
+      const std::size_t at = b.head(1, "NOTE", -1, {12}, 12);
+      const std::size_t data = b.bytes().size();
+      Encoder inner{proc, {}};
+      inner.u8(1);
+      inner.u8(1);
+      inner.u8('Y');
+      inner.u16(0);  // last entry
+      inner.u8(2);
+      inner.u8(0);
+      inner.u16(7);
+      while (inner.out.size() < 12) inner.u8(' ');
+      b.bytes().insert(b.bytes().end(), inner.out.begin(), inner.out.end());
+      b.enc().u8(0);
+      b.set_next(at, static_cast<int>(data - at));
+      b.end_parameters(4);
+      point_frames(b, 1);
+      EXPECT_EQ(error_offset(b.bytes()), at);
+    }
+    // Going backwards (a negative offset) is an error at the word too.
+    {
+      C3dBuilder b(proc);
+      b.header(1, 0, 1, 1, -1.0f, 4, 100.0f);
+      point_parameters(b, 1);
+      const std::size_t at = b.i16(1, "LAST", 0);
+      b.end_parameters(4);
+      point_frames(b, 1);
+      b.set_next(at, -20);
+      EXPECT_EQ(error_offset(b.bytes()), at);
+    }
+  }
+}
+
+TEST(C3dParameterWalk, OverlappingEntriesAreRefusedBeforeTheyAreAllocated) {
+  // Entries whose "next" is the start of their own data, and whose data is the same entry over
+  // and over: every 9 bytes an entry declaring 255×255 bytes. A walk that follows them stores
+  // 65025 values per 9 bytes of file: from this 70 KB section ~700 entries, 350 MB of doubles;
+  // from a 240 KB file, gigabytes. Refused at the first entry's "next" word instead.
+  for (auto proc : kByteOrders) {
+    SCOPED_TRACE(to_string(proc));
+    C3dBuilder b(proc);
+    b.header(1, 0, 1, 1, -1.0f, 140, 100.0f);
+    point_parameters(b, 1);
+    const std::size_t first = b.bytes().size() + 3;  // its "next" word
+    Encoder pat{proc, {}};
+    pat.u8(1);
+    pat.u8(1);
+    pat.u8('Z');
+    pat.u16(6);  // next = the first byte after the dimensions: the data
+    pat.u8(1);   // bytes
+    pat.u8(2);
+    pat.u8(255);
+    pat.u8(255);
+    while (b.bytes().size() + pat.out.size() < 139 * 512 - 16) {
+      b.bytes().insert(b.bytes().end(), pat.out.begin(), pat.out.end());
+    }
+    b.end_parameters(140);
+    point_frames(b, 1);
+    EXPECT_EQ(error_offset(b.bytes()), first);
+  }
+}
+
+TEST(C3dParameterWalk, ParameterDataMustFitTheSection) {
+  // A parameter that claims 255×255 floats: the file holds that many bytes (a long data
+  // section), but the parameter section does not. The error names the dimension.
+  for (auto proc : kByteOrders) {
+    SCOPED_TRACE(to_string(proc));
+    C3dBuilder b(proc);
+    b.header(1, 0, 1, 20000, -1.0f, 4, 100.0f);
+    point_parameters(b, 20000);
+    b.head(1, "BIG", 4, {255, 255}, 0);
+    const std::size_t second_dim = b.bytes().size() - 1;
+    b.end_parameters(4);
+    point_frames(b, 20000);
+    EXPECT_EQ(error_offset(b.bytes()), second_dim);
+  }
+}
