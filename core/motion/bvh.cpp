@@ -209,6 +209,7 @@ MotionClip parse_bvh(std::string_view text, const std::string& name,
   cur.expect("MOTION");
   // "Frames:" and "Frame Time:" (some writers omit the space before the value).
   std::string_view t = cur.token();
+  const std::size_t frames_line = cur.line();
   long long declared = 0;
   if (t == "Frames:") {
     declared = cur.integer();
@@ -249,7 +250,9 @@ MotionClip parse_bvh(std::string_view text, const std::string& name,
   rest = nl == std::string_view::npos ? std::string_view{} : rest.substr(nl + 1);
   ++line;
   long long frames = 0;
+  long long lines = 0;  // every line after the Frame Time line, blank or not
   while (!rest.empty()) {
+    ++lines;
     nl = rest.find('\n');
     std::string_view l = rest.substr(0, nl);
     rest = nl == std::string_view::npos ? std::string_view{} : rest.substr(nl + 1);
@@ -279,7 +282,19 @@ MotionClip parse_bvh(std::string_view text, const std::string& name,
     }
     ++line;
   }
-  if (channels == 0) frames = declared;
+  if (channels == 0) {
+    // No values to count: each frame is one (empty) line, and "Frames:" may not claim more
+    // frames than the file has lines (it would size the clip and every loop over its frames).
+    frames = declared;
+    if (declared > lines) {
+      if (!options.trust_data_lines) {
+        cur.fail_at(frames_line, "'Frames: " + std::to_string(declared) +
+                                     "' but the skeleton has no channels and only " +
+                                     std::to_string(lines) + " frame lines follow");
+      }
+      frames = lines;
+    }
+  }
   if (frames != declared) {
     if (!options.trust_data_lines) {
       cur.fail_at(line, "file ends after " + std::to_string(frames) + " of " +

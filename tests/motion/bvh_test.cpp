@@ -150,3 +150,18 @@ TEST(BvhWriter, IncrementalWriterFinalisesTheFrameCount) {
   EXPECT_EQ(back.channels.row(50), clip.channels.row(0));
   EXPECT_EQ(back.frame_time, clip.frame_time);
 }
+
+TEST(BvhReader, ZeroChannelsWithAHugeFrameCountIsRefused) {
+  // No channels means no values to check a frame count against: "Frames:" alone would size the
+  // clip (and everything downstream that walks its frames). Each frame is still one line.
+  const std::string head =
+      "HIERARCHY\nROOT r\n{\nOFFSET 0 0 0\nCHANNELS 0\nEnd Site\n{\nOFFSET 0 1 0\n}\n}\nMOTION\n";
+  const std::string frame_time = "Frame Time: 0.033333\n";
+  EXPECT_EQ(error_line(head + "Frames: 4000000000\n" + frame_time), 12u);
+  EXPECT_EQ(error_line(head + "Frames: 3\n" + frame_time + "\n\n"), 12u);
+  // As many (empty) frame lines as it says: a clip of a static skeleton.
+  const MotionClip c = parse_bvh(head + "Frames: 3\n" + frame_time + "\n\n\n", "static.bvh");
+  EXPECT_EQ(c.frame_count(), 3);
+  EXPECT_EQ(c.skeleton.channel_count(), 0);
+  EXPECT_EQ(parse_bvh(head + "Frames: 0\n" + frame_time, "none.bvh").frame_count(), 0);
+}
