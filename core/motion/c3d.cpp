@@ -265,6 +265,65 @@ std::optional<std::int64_t> unsigned_count(const C3dParameter* p) {
   return to_integer(*v);
 }
 
+// GROUP:LABELS, LABELS2, ... in order, `count` of them; names GROUP<n> where they run out.
+std::vector<std::string> labels_of(const C3dFile& f, const std::string& group, int count) {
+  std::vector<std::string> labels;
+  for (int k = 1; k < 1000 && static_cast<int>(labels.size()) < count; ++k) {
+    const auto* p = f.parameter(group, k == 1 ? "LABELS" : "LABELS" + std::to_string(k));
+    if (!p) break;
+    for (const auto& s : p->strings) {
+      if (static_cast<int>(labels.size()) < count) labels.push_back(s);
+    }
+  }
+  while (static_cast<int>(labels.size()) < count) {
+    labels.push_back(group + std::to_string(labels.size() + 1));
+  }
+  return labels;
+}
+
+// Where the ROTATION group's data is and how it is laid out (see c3d.hpp).
+struct RotationLayout {
+  int segments = 0;
+  std::uint64_t start = 0;  // byte offset of the first rotation frame
+  int ratio = 1;            // rotation frames per point frame
+  std::uint64_t frame_bytes() const { return static_cast<std::uint64_t>(segments) * 17 * 4; }
+};
+
+RotationLayout rotation_layout(const Bytes& b, std::uint64_t params_end, C3dFile& out) {
+  RotationLayout r;
+  const C3dParameter* used = out.parameter("ROTATION", "USED");
+  if (!used) return r;
+  const std::int64_t n = unsigned_count(used).value_or(0);
+  if (n <= 0) return r;
+  if (n > 65535) b.fail(used->offset, "ROTATION:USED is out of range");
+  const C3dParameter* ds = out.parameter("ROTATION", "DATA_START");
+  const std::int64_t block = unsigned_count(ds).value_or(0);
+  if (block <= 0) {
+    b.fail(ds ? ds->offset : used->offset,
+           "ROTATION:USED is " + std::to_string(n) + " but ROTATION:DATA_START is missing or 0");
+  }
+  r.start = static_cast<std::uint64_t>(block - 1) * kBlock;
+  if (r.start < params_end) {
+    b.fail(ds->offset, "ROTATION:DATA_START (block " + std::to_string(block) +
+                           ") lies inside the header or the parameter section");
+  }
+  r.segments = static_cast<int>(n);
+  // ROTATION:RATIO, else ROTATION:RATE / POINT:RATE (as ezc3d): whole rotation frames per
+  // point frame.
+  const auto ratio = first_number(out.parameter("ROTATION", "RATIO"));
+  const auto rate = first_number(out.parameter("ROTATION", "RATE"));
+  if (ratio && std::isfinite(*ratio) && *ratio >= 1.0) {
+    r.ratio = static_cast<int>(std::min(to_integer(*ratio), std::int64_t{65535}));
+  } else if (rate && std::isfinite(*rate) && *rate > 0.0 && out.rate > 0.0) {
+    r.ratio = static_cast<int>(std::clamp(std::round(*rate / out.rate), 1.0, 65535.0));
+  }
+  out.rotation_ratio = r.ratio;
+  out.rotation_rate =
+      rate && std::isfinite(*rate) && *rate > 0.0 ? *rate : out.rate * static_cast<double>(r.ratio);
+  out.rotation_labels = labels_of(out, "ROTATION", r.segments);
+  return r;
+}
+
 }  // namespace
 
 const C3dParameter* C3dFile::parameter(const std::string& group, const std::string& name) const {
@@ -340,18 +399,7 @@ C3dFile parse_c3d(std::span<const std::uint8_t> bytes, const std::string& name,
     out.warnings.push_back("POINT:USED = " + std::to_string(*used) + " but the header says " +
                            std::to_string(points) + "; using the header");
   }
-  std::vector<std::string> labels;
-  for (int k = 1; k < 1000 && static_cast<int>(labels.size()) < points; ++k) {
-    const auto* p = out.parameter("POINT", k == 1 ? "LABELS" : "LABELS" + std::to_string(k));
-    if (!p) break;
-    for (const auto& s : p->strings) {
-      if (static_cast<int>(labels.size()) < points) labels.push_back(s);
-    }
-  }
-  while (static_cast<int>(labels.size()) < points) {
-    labels.push_back("POINT" + std::to_string(labels.size() + 1));
-  }
-  out.labels = std::move(labels);
+  out.labels = labels_of(out, "POINT", points);
 
   // Frame count, including the ways writers record more than 65535 frames.
   std::int64_t declared = last >= first ? last - first + 1 : 0;
@@ -387,6 +435,7 @@ C3dFile parse_c3d(std::span<const std::uint8_t> bytes, const std::string& name,
     }
   }
   if (dstart <= pstart) b.fail(16, "data section starts inside the parameter section");
+  const RotationLayout rot = rotation_layout(b, pend, out);
   std::int64_t frames = declared;
   if (frame_bytes > 0) {
     const std::uint64_t avail = dstart >= b.size() ? 0 : (b.size() - dstart) / frame_bytes;
@@ -400,14 +449,57 @@ C3dFile parse_c3d(std::span<const std::uint8_t> bytes, const std::string& name,
                              "; reading those");
       frames = static_cast<std::int64_t>(avail);
     }
-  } else {
+  } else if (rot.segments == 0) {
     if (declared > 0) out.warnings.push_back("no points and no analog channels: no frame data");
     frames = 0;
+  }
+  // Rotations: `ratio` per point frame, read to the last whole one the file holds. A file with
+  // rotations and no points takes its frame count from them.
+  std::int64_t rot_frames = 0;
+  if (rot.segments > 0) {
+    rot_frames = (frame_bytes > 0 ? frames : declared) * rot.ratio;
+    const std::uint64_t avail =
+        rot.start >= b.size() ? 0 : (b.size() - rot.start) / rot.frame_bytes();
+    if (frame_bytes == 0 && options.trust_data_size &&
+        static_cast<std::uint64_t>(rot_frames) != avail) {
+      out.warnings.push_back("header declares " + std::to_string(rot_frames) +
+                             " rotation frames; reading the " + std::to_string(avail) +
+                             " in the file");
+      rot_frames = static_cast<std::int64_t>(avail);
+    } else if (static_cast<std::uint64_t>(rot_frames) > avail) {
+      out.warnings.push_back("header promises " + std::to_string(rot_frames) +
+                             " rotation frames but the rotation section holds " +
+                             std::to_string(avail) + "; reading those");
+      rot_frames = static_cast<std::int64_t>(avail);
+    }
+    if (frame_bytes == 0) frames = rot_frames / rot.ratio;
   }
   for (const auto& w : out.warnings) log::get("motion")->warn("{}: {}", name, w);
   if (!options.read_points) {
     out.points.resize(frames, 0);
+    out.rotations.resize(rot_frames, 0);
     return out;
+  }
+
+  out.rotations.resize(rot_frames, 16 * rot.segments);
+  out.rotation_reliability.resize(rot_frames, rot.segments);
+  out.rotation_valid.resize(rot_frames, rot.segments);
+  for (std::int64_t t = 0; t < rot_frames; ++t) {
+    const std::uint8_t* f =
+        b.data() + rot.start + static_cast<std::uint64_t>(t) * rot.frame_bytes();
+    for (int s = 0; s < rot.segments; ++s) {
+      const std::uint8_t* q = f + static_cast<std::uint64_t>(s) * 17 * 4;
+      bool finite = true;
+      for (int k = 0; k < 16; ++k) {
+        const double v = b.decode_f32(q + 4 * k);
+        finite = finite && std::isfinite(v);
+        out.rotations(t, 16 * s + k) = v;
+      }
+      const float reliability = b.decode_f32(q + 64);
+      const bool ok = finite && std::isfinite(reliability) && reliability >= 0.0f;
+      out.rotation_valid(t, s) = ok ? 1 : 0;
+      out.rotation_reliability(t, s) = ok ? reliability : -1.0f;
+    }
   }
 
   out.points.resize(frames, 3 * points);

@@ -6,13 +6,21 @@
 // swapped) and MIPS (86, big endian); integer storage scaled by POINT:SCALE and float storage;
 // the fourth word of each point (residual in the low byte times |POINT:SCALE|, camera mask in
 // the high byte, negative = invalid point); POINT:LABELS + LABELS2...; POINT:RATE, POINT:UNITS;
-// analog samples are skipped by their exact size (ANALOG:USED × samples per frame); frame counts
+// analog samples are skipped by their exact size (ANALOG:USED × samples per frame); segment
+// rotations of the ROTATION group (after or instead of the points, see C3dFile); frame counts
 // past 65535 from TRIAL:ACTUAL_START_FIELD/ACTUAL_END_FIELD, POINT:LONG_FRAMES or an unsigned
 // POINT:FRAMES. A data section shorter than the header promises is read to its last whole frame
 // with a warning (as ezc3d does), never past the end of the file.
 //
+// The parameter section runs from the header's parameter block to its data block (the
+// section's own block count only when the header has no data block); the walk stops there even
+// when the last entry's "next" points further (as SGI writers leave it). A "next" that goes
+// backwards or lands inside its own entry is an error.
+//
 // Malformed input throws ParseError with the file and the byte offset of the problem. Every
-// length in the file is checked against the file size before it is used for an allocation.
+// length in the file is checked against the bytes it can occupy (a parameter against the
+// parameter section, frames against the data after their start) before it is used for an
+// allocation.
 //
 // Writer: Intel byte order, float storage (POINT:SCALE = -1), no analog; C3dWriter writes
 // frames as they come and patches the frame counts (header, POINT:FRAMES and
@@ -63,10 +71,31 @@ struct C3dFile {
   Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> residuals;
   Eigen::Matrix<std::uint8_t, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> valid;
 
+  // Segment rotations (the ROTATION group, as ezc3d reads and writes it): ROTATION:USED
+  // segments, from block ROTATION:DATA_START on, `rotation_ratio` rotation frames per point
+  // frame; each frame holds per segment a 4×4 matrix (16 floats, column by column, in the
+  // file's processor format) and a reliability float. Empty when the file has none.
+  std::vector<std::string> rotation_labels;  // ROTATION:LABELS (+LABELS2...), one per segment
+  double rotation_rate = 0.0;                // Hz (ROTATION:RATE, else ratio × rate)
+  int rotation_ratio = 0;                    // ROTATION:RATIO, else RATE / POINT:RATE
+  // rotation frames × (16·segments): segment s's matrix, column-major, at columns 16s..16s+15.
+  // Invalid rotations keep the stored values and have rotation_valid == 0.
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> rotations;
+  // rotation frames × segments: the reliability as stored; -1 where the rotation is invalid
+  // (a negative reliability or a non-finite value).
+  Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> rotation_reliability;
+  Eigen::Matrix<std::uint8_t, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> rotation_valid;
+
   std::vector<C3dParameter> parameters;
 
   int point_count() const { return static_cast<int>(labels.size()); }
+  // Point frames. A file with rotations and no points has as many as its rotations span.
   int frame_count() const { return static_cast<int>(points.rows()); }
+  int rotation_count() const { return static_cast<int>(rotation_labels.size()); }
+  int rotation_frame_count() const { return static_cast<int>(rotations.rows()); }
+  Eigen::Matrix4d rotation(int frame, int segment) const {
+    return Eigen::Map<const Eigen::Matrix4d>(rotations.row(frame).data() + 16 * segment);
+  }
   // The parameter GROUP:NAME (case-insensitive), or nullptr.
   const C3dParameter* parameter(const std::string& group, const std::string& name) const;
   int label_index(const std::string& label) const;  // -1 when absent

@@ -1,5 +1,6 @@
-// toonstage info: what a BVH or C3D file holds (skeleton or markers, frames, rate, units), as
-// text or as one JSON object (--json) with at least format, frames, rate, joints|markers, units.
+// toonstage info: what a BVH or C3D file holds (skeleton or markers, frames, rate, units, and
+// a C3D's segment rotations), as text or as one JSON object (--json) with at least format,
+// frames, rate, joints|markers, units (and "rotations" when a C3D has them).
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -92,6 +93,12 @@ int run(const std::string& file, bool json) {
     if (const auto* used = c.parameter("ANALOG", "USED"); used && !used->numbers.empty()) {
       j["analog_channels"] = static_cast<int>(used->numbers[0]);
     }
+    if (c.rotation_count() > 0) {
+      j["rotations"] = {{"segments", c.rotation_labels},
+                        {"frames", c.rotation_frame_count()},
+                        {"rate", c.rotation_rate},
+                        {"per_frame", c.rotation_ratio}};
+    }
     j["warnings"] = c.warnings;
     if (!json) {
       std::printf("%s: C3D (%s, %s storage, POINT:SCALE %g)\n", file.c_str(),
@@ -102,6 +109,14 @@ int run(const std::string& file, bool json) {
       std::printf("  markers:");
       for (const auto& l : c.labels) std::printf(" %s", l.c_str());
       std::printf("\n");
+      if (c.rotation_count() > 0) {
+        std::printf("  rotations: %d segments, %d frames at %.6g Hz (%d per frame)\n",
+                    c.rotation_count(), c.rotation_frame_count(), c.rotation_rate,
+                    c.rotation_ratio);
+        std::printf("  segments:");
+        for (const auto& l : c.rotation_labels) std::printf(" %s", l.c_str());
+        std::printf("\n");
+      }
       for (const auto& w : c.warnings) std::printf("  warning: %s\n", w.c_str());
     }
   }

@@ -574,3 +574,123 @@ TEST(C3dParameterWalk, ParameterDataMustFitTheSection) {
     EXPECT_EQ(error_offset(b.bytes()), second_dim);
   }
 }
+
+// ---------------------------------------------------------------------------------------------
+// Segment rotations (the ROTATION group as ezc3d writes it).
+
+namespace {
+
+// Element (r, c) of segment s's matrix in rotation frame t: exact in a float.
+float rot_value(int t, int s, int r, int c) {
+  return static_cast<float>(1000 * t + 100 * s + 10 * r + c);
+}
+
+struct RotationFile {
+  std::vector<std::uint8_t> bytes;
+  std::size_t data_start_entry = 0;  // file offset of ROTATION:DATA_START's entry
+};
+
+// `points` markers (0 or 1) for `frames` frames at 100 Hz, and two segments "pelvis" and
+// "thigh" at `rot_rate` Hz from block 6 (the points, if any, in block 4). Segment 1 of rotation
+// frame 1 has reliability -1 (invalid). `rot_frames` rotation frames are written.
+RotationFile make_rotations(C3dProcessor proc, int points, int frames, float rot_rate,
+                            int rot_frames, int data_start_block = 6) {
+  C3dBuilder b(proc);
+  b.header(points, 0, 1, frames, -1.0f, 4, 100.0f);
+  b.group(1, "POINT");
+  b.i16(1, "USED", points);
+  b.f32(1, "SCALE", -1.0f);
+  b.f32(1, "RATE", 100.0f);
+  b.i16(1, "FRAMES", frames);
+  if (points > 0) b.strings(1, "LABELS", {"M"});
+  b.group(2, "ROTATION");
+  b.i16(2, "USED", 2);
+  RotationFile out;
+  out.data_start_entry = b.i16(2, "DATA_START", data_start_block) - 2 - 10;
+  b.f32(2, "RATE", rot_rate);
+  b.strings(2, "LABELS", {"pelvis", "thigh"});
+  b.end_parameters(4);
+  point_frames(b, points > 0 ? frames : 0);
+  b.pad_to_block(6);
+  for (int t = 0; t < rot_frames; ++t) {
+    for (int s = 0; s < 2; ++s) {
+      for (int c = 0; c < 4; ++c) {
+        for (int r = 0; r < 4; ++r) b.enc().f32(rot_value(t, s, r, c));
+      }
+      b.enc().f32(t == 1 && s == 1 ? -1.0f : 0.25f);
+    }
+  }
+  out.bytes = std::move(b.bytes());
+  return out;
+}
+
+void expect_rotations(const C3dFile& c, int rot_frames) {
+  EXPECT_EQ(c.rotation_labels, (std::vector<std::string>{"pelvis", "thigh"}));
+  EXPECT_EQ(c.rotation_count(), 2);
+  ASSERT_EQ(c.rotation_frame_count(), rot_frames);
+  for (int t = 0; t < rot_frames; ++t) {
+    for (int s = 0; s < 2; ++s) {
+      const Eigen::Matrix4d m = c.rotation(t, s);
+      for (int r = 0; r < 4; ++r) {
+        for (int k = 0; k < 4; ++k) EXPECT_EQ(m(r, k), rot_value(t, s, r, k));
+      }
+      const bool ok = !(t == 1 && s == 1);
+      EXPECT_EQ(c.rotation_valid(t, s), ok ? 1 : 0);
+      EXPECT_EQ(c.rotation_reliability(t, s), ok ? 0.25f : -1.0f);
+    }
+  }
+}
+
+}  // namespace
+
+TEST(C3dRotations, AfterThePoints) {
+  for (auto proc : {C3dProcessor::kIntel, C3dProcessor::kMips, C3dProcessor::kDec}) {
+    SCOPED_TRACE(to_string(proc));
+    const auto f = make_rotations(proc, 1, 3, 100.0f, 3);
+    const C3dFile c = parse_c3d(f.bytes, "rot.c3d");
+    EXPECT_TRUE(c.warnings.empty());
+    ASSERT_EQ(c.frame_count(), 3);
+    EXPECT_EQ(c.point(2, 0), Eigen::Vector3d(2, 4, 6));
+    EXPECT_EQ(c.rotation_ratio, 1);
+    EXPECT_DOUBLE_EQ(c.rotation_rate, 100.0);
+    expect_rotations(c, 3);
+    C3dReadOptions head;
+    head.read_points = false;
+    const C3dFile h = parse_c3d(f.bytes, "rot.c3d", head);
+    EXPECT_EQ(h.frame_count(), 3);
+    EXPECT_EQ(h.rotation_frame_count(), 3);
+    EXPECT_EQ(h.rotation_labels, c.rotation_labels);
+  }
+}
+
+TEST(C3dRotations, InsteadOfPointsGiveTheFrames) {
+  // No points and no analog channels: the frames are the rotations' (two per point frame).
+  for (auto proc : kByteOrders) {
+    SCOPED_TRACE(to_string(proc));
+    const auto f = make_rotations(proc, 0, 4, 200.0f, 8);
+    const C3dFile c = parse_c3d(f.bytes, "rot-only.c3d");
+    EXPECT_TRUE(c.warnings.empty()) << c.warnings.front();
+    EXPECT_EQ(c.point_count(), 0);
+    EXPECT_EQ(c.frame_count(), 4);
+    EXPECT_EQ(c.rotation_ratio, 2);
+    EXPECT_DOUBLE_EQ(c.rotation_rate, 200.0);
+    expect_rotations(c, 8);
+  }
+}
+
+TEST(C3dRotations, ShortOrMisplacedRotationData) {
+  for (auto proc : kByteOrders) {
+    SCOPED_TRACE(to_string(proc));
+    // Five of eight rotation frames and a torn sixth: read to the last whole one, with a warning.
+    auto f = make_rotations(proc, 0, 4, 200.0f, 6);
+    f.bytes.resize(f.bytes.size() - 10);
+    const C3dFile c = parse_c3d(f.bytes, "cut.c3d");
+    ASSERT_EQ(c.warnings.size(), 1u);
+    EXPECT_NE(c.warnings[0].find("promises 8 rotation frames"), std::string::npos);
+    EXPECT_EQ(c.rotation_frame_count(), 5);
+    EXPECT_EQ(c.frame_count(), 2);
+    // Rotation data "inside" the parameter section: an error at ROTATION:DATA_START.
+    const auto bad = make_rotations(proc, 1, 3, 100.0f, 3, 3);
+    EXPECT_EQ(error_offset(bad.bytes), bad.data_start_entry);
+  }
+}
