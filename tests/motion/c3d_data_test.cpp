@@ -1,4 +1,4 @@
-// The C3D reader on the third-party files of ../shared/data (see its README).
+// The C3D reader on the third-party files of tests/data (see its README).
 #include "core/motion/c3d.hpp"
 
 #include "tests/support/test_data.hpp"
@@ -115,4 +115,18 @@ TEST(C3dData, SixEb015VariantsHoldTheSameMarkers) {
     EXPECT_LE(worst, c.float_storage ? 1e-3 : quantum);
     EXPECT_LT((c.residuals - ref.residuals).cwiseAbs().maxCoeff(), quantum + 1e-4);
   }
+}
+
+TEST(C3dData, DanceParametersRunPastTheSectionsOwnBlockCount) {
+  // Dance.c3d's parameter section says it is 3 blocks long (bytes 512..2048) but its entries run
+  // to the data block the header names (block 8): the walk is bounded by the latter, and reads
+  // the ANALOG group that sits past byte 2048.
+  const auto f = test::shared_data_file("c3d-org/Dance.c3d");
+  if (!f) GTEST_SKIP() << test::skip_reason();
+  const C3dFile c = read_c3d(*f);
+  const auto* used = c.parameter("ANALOG", "USED");
+  ASSERT_NE(used, nullptr);
+  EXPECT_GT(used->offset, 2048u);
+  EXPECT_LT(used->offset, 7u * 512u);
+  for (const auto& p : c.parameters) EXPECT_LT(p.offset, 7u * 512u) << p.group << ":" << p.name;
 }
