@@ -4,11 +4,14 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
+#include "drivers/markers/hub/hub_source.hpp"
 #include "tests/support/test_data.hpp"
 
 namespace toonstage::drivers::hub {
@@ -311,6 +314,46 @@ TEST(HubGolden, StreamDecodesToTheRecordedFrames) {
   EXPECT_EQ(to_hex(stream), to_hex(recorded));
   // ... and the decoder still reads them as recorded.
   EXPECT_EQ(decode_to_text(recorded), slurp(dir / "hub_stream.decoded.txt"));
+}
+
+TEST(HubCodec, NonFiniteMarkersAreOcclusionsNotPositions) {
+  // A hub that loses a marker may send NaN or Inf for it. The codec carries the bytes as they
+  // are; at the driver seam the marker is invalid and at the origin: nothing non-finite reaches
+  // a pose, SSE or OSC.
+  constexpr float nan = std::numeric_limits<float>::quiet_NaN();
+  constexpr float inf = std::numeric_limits<float>::infinity();
+  MarkerPacket mp;
+  mp.frame = 7;
+  mp.markers = {{1, 0.5f, 1.0f, 1.5f, 0.002f},  // seen
+                {2, nan, 1.0f, 1.5f, 0.001f},  {3, 0.5f, inf, 1.5f, 0.0f},
+                {4, 0.5f, 1.0f, -inf, 0.0f},   {5, 0.5f, 1.0f, 1.5f, nan},
+                {6, 0.5f, 1.0f, 1.5f, inf},    {7, 0.5f, 1.0f, 1.5f, -1.0f},  // occluded
+                {8, nan, nan, nan, nan}};
+  const auto raw = serialize({9, mp});
+  const auto r = parse(raw);
+  ASSERT_TRUE(r.packet) << r.message;
+  EXPECT_EQ(serialize(*r.packet), raw);  // decoding keeps the bytes
+  const auto& got = std::get<MarkerPacket>(r.packet->message).markers;
+  ASSERT_EQ(got.size(), 8u);
+  for (const auto& w : got) {
+    SCOPED_TRACE("marker " + std::to_string(w.id));
+    const stage::Marker m = to_stage_marker(w);
+    EXPECT_EQ(m.id, w.id);
+    EXPECT_TRUE(m.position.allFinite());
+    EXPECT_TRUE(std::isfinite(m.residual));
+    if (w.id == 1) {
+      EXPECT_FALSE(w.occluded());
+      EXPECT_TRUE(m.valid());
+      EXPECT_EQ(m.position, Eigen::Vector3f(0.5f, 1.0f, 1.5f));
+      EXPECT_EQ(m.residual, 0.002f);
+    } else {
+      EXPECT_TRUE(w.occluded());
+      EXPECT_FALSE(m.valid());
+      EXPECT_LT(m.residual, 0.0f);
+    }
+  }
+  EXPECT_EQ(to_stage_marker(got[1]).position, Eigen::Vector3f::Zero());
+  EXPECT_EQ(to_stage_marker(got[6]).position, Eigen::Vector3f(0.5f, 1.0f, 1.5f));  // as before
 }
 
 }  // namespace

@@ -2,12 +2,18 @@
 
 #include <array>
 #include <bit>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <stdexcept>
 #include <type_traits>
 
 namespace toonstage::drivers::hub {
+
+bool WireMarker::occluded() const {
+  return !(residual >= 0.0f) || !std::isfinite(residual) || !std::isfinite(x) ||
+         !std::isfinite(y) || !std::isfinite(z);
+}
 namespace {
 
 constexpr std::array<std::uint32_t, 256> make_crc_table() {

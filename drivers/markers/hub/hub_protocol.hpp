@@ -104,6 +104,11 @@ struct WireMarker {
   float x = 0, y = 0, z = 0;  // metres
   float residual = 0;         // < 0: occluded
   bool operator==(const WireMarker&) const = default;
+  // Occluded in this frame: a negative residual, or any NaN/Inf among x, y, z and the residual
+  // (hubs flag a lost marker that way too). The decoder keeps the bytes as they came (a packet
+  // re-serializes to them); the host turns an occluded marker into an invalid one
+  // (HubMarkerSource, to_stage_marker), never into a position.
+  bool occluded() const;
 };
 struct MarkerPacket {
   std::uint32_t frame = 0;          // hub frame counter (wraps at 2^32)

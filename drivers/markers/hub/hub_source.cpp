@@ -9,6 +9,20 @@
 #include "core/common/thread_priority.hpp"
 
 namespace toonstage::drivers {
+
+stage::Marker hub::to_stage_marker(const WireMarker& m) {
+  stage::Marker mk;
+  mk.id = m.id;
+  const bool finite = std::isfinite(m.x) && std::isfinite(m.y) && std::isfinite(m.z);
+  if (finite) mk.position = {m.x, m.y, m.z};  // else it stays at the origin
+  if (!m.occluded()) {
+    mk.residual = m.residual;
+  } else {
+    // The hub's own negative residual is kept (as before); NaN/Inf anywhere makes it -1.
+    mk.residual = finite && std::isfinite(m.residual) && m.residual < 0.0f ? m.residual : -1.0f;
+  }
+  return mk;
+}
 namespace {
 
 auto logger() {
@@ -235,13 +249,7 @@ void HubMarkerSource::on_packet(hub::Packet&& p) {
     frame->host_receipt_ns = receipt;
     if (mp->flags & hub::MarkerPacket::kFlagTriggered) frame->trigger_count = mp->trigger_count;
     frame->markers.reserve(mp->markers.size());
-    for (const auto& m : mp->markers) {
-      stage::Marker mk;
-      mk.id = m.id;
-      mk.position = {m.x, m.y, m.z};
-      mk.residual = std::isfinite(m.residual) ? m.residual : -1.0f;
-      frame->markers.push_back(mk);
-    }
+    for (const auto& m : mp->markers) frame->markers.push_back(hub::to_stage_marker(m));
     health_.on_frame(receipt);
     if (on_frame_) {
       try {

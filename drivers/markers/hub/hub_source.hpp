@@ -16,6 +16,14 @@
 
 namespace toonstage::drivers {
 
+namespace hub {
+// A decoded marker as the stage sees it: an occluded one (WireMarker::occluded: negative
+// residual, NaN or Inf anywhere) is invalid (residual < 0, -1 unless the hub sent its own
+// negative value), and a non-finite position becomes the origin, so no NaN/Inf reaches the
+// solver, the poses, SSE or OSC.
+stage::Marker to_stage_marker(const WireMarker& m);
+}  // namespace hub
+
 struct HubSourceOptions {
   std::string id = "hub0";
   std::string backend = "usb-hub";  // reported in DeviceInfo
