@@ -1,6 +1,7 @@
 include(GoogleTest)
 
-# Shared test helpers: where ../shared/data is, temporary directories, small fixtures.
+# Shared test helpers: where the real sample files are (tests/data), temporary directories,
+# small fixtures.
 add_library(toonstage_testsupport STATIC support/test_data.cpp)
 target_include_directories(toonstage_testsupport PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(toonstage_testsupport PUBLIC GTest::gtest toonstage_core_common)

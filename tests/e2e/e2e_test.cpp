@@ -375,7 +375,7 @@ TEST(E2E, SystemdUnitVerifies) {
   EXPECT_EQ(slurp(dir.path() / "out"), "") << "warnings from systemd-analyze";
 }
 
-// Real files through the playback drivers and the marker solve (../shared/data).
+// Real files through the playback drivers and the marker solve (tests/data).
 TEST(E2E, PlaysACmuBvhClipThroughTheMarkerSolve) {
   const auto f = test::shared_data_file("bvh/cmu_02_04_jump.bvh");
   if (!f) GTEST_SKIP() << test::skip_reason();

@@ -1,4 +1,4 @@
-// The default CMU marker set against the real CMU clips of ../shared/data.
+// The default CMU marker set against the real CMU clips of tests/data.
 #include "core/motion/bvh.hpp"
 #include "core/motion/marker_set.hpp"
 #include "tests/support/test_data.hpp"

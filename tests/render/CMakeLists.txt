@@ -16,7 +16,7 @@ toonstage_test(toonstage_render_golden_tests
   LABELS sim)
 
 # The outline searched around candidate mesh edges against the every-pixel search, on the sphere,
-# the simulated performer and (when ../shared/data is present) the MakeHuman base mesh.
+# the simulated performer and (from tests/data) the MakeHuman base mesh.
 toonstage_test(toonstage_render_outline_search_tests
   SOURCES outline_search_test.cpp
   DEPS toonstage_core_render toonstage_sim_performer

@@ -10,26 +10,42 @@ std::optional<std::filesystem::path> shared_data_dir() {
     if (std::filesystem::is_directory(env)) return std::filesystem::path(env);
     return std::nullopt;
   }
-  const auto candidate = std::filesystem::path(TOONSTAGE_SOURCE_DIR) / ".." / "shared" / "data";
-  if (std::filesystem::is_directory(candidate)) return std::filesystem::canonical(candidate);
+  // The copies in the repository first (tests/data, see its README), so a fresh clone runs
+  // every test; then ../shared/data beside the checkout.
+  for (const auto& candidate :
+       {std::filesystem::path(TOONSTAGE_SOURCE_DIR) / "tests" / "data",
+        std::filesystem::path(TOONSTAGE_SOURCE_DIR) / ".." / "shared" / "data"}) {
+    if (std::filesystem::is_directory(candidate)) return std::filesystem::canonical(candidate);
+  }
   return std::nullopt;
 }
 
 std::optional<std::filesystem::path> shared_data_file(const std::string& relative) {
-  auto dir = shared_data_dir();
-  if (!dir) return std::nullopt;
-  auto p = *dir / relative;
-  if (!std::filesystem::exists(p)) return std::nullopt;
-  return p;
+  if (const char* env = std::getenv("TOONSTAGE_SHARED_DATA"); env && *env) {
+    const auto p = std::filesystem::path(env) / relative;
+    if (std::filesystem::exists(p)) return p;
+    return std::nullopt;
+  }
+  for (const auto& dir : {std::filesystem::path(TOONSTAGE_SOURCE_DIR) / "tests" / "data",
+                          std::filesystem::path(TOONSTAGE_SOURCE_DIR) / ".." / "shared" / "data"}) {
+    const auto p = dir / relative;
+    if (std::filesystem::exists(p)) return std::filesystem::canonical(p);
+  }
+  return std::nullopt;
 }
 
 std::string skip_reason() {
-  return "../shared/data (the real capture files) is not present beside the checkout; "
-         "set TOONSTAGE_SHARED_DATA to run this test";
+  return "the real capture files are missing: neither tests/data nor ../shared/data has this "
+         "file (or $TOONSTAGE_SHARED_DATA points elsewhere); set TOONSTAGE_SHARED_DATA to run "
+         "this test";
 }
 
-std::filesystem::path source_dir() { return TOONSTAGE_SOURCE_DIR; }
-std::filesystem::path binary_dir() { return TOONSTAGE_BINARY_DIR; }
+std::filesystem::path source_dir() {
+  return TOONSTAGE_SOURCE_DIR;
+}
+std::filesystem::path binary_dir() {
+  return TOONSTAGE_BINARY_DIR;
+}
 
 TempDir::TempDir(const std::string& prefix) {
   std::random_device rd;

@@ -6,11 +6,13 @@
 
 namespace toonstage::test {
 
-// ../shared/data beside the checkout (or $TOONSTAGE_SHARED_DATA), if it is there.
+// The real sample files: $TOONSTAGE_SHARED_DATA when set, else the repository's tests/data
+// (copies, see tests/data/README.md), else ../shared/data beside the checkout.
 std::optional<std::filesystem::path> shared_data_dir();
 
-// A file of the shared data set. When the folder is absent the calling test is skipped with a
-// message that says so; use as:  auto f = shared_data_file("bvh/cmu_12_01_walk.bvh");
+// A file of that data set (same relative layout in each). When it is absent the calling test is
+// skipped with a message that says so; use as:  auto f =
+// shared_data_file("bvh/cmu_12_01_walk.bvh");
 //                                  if (!f) GTEST_SKIP() << skip_reason();
 std::optional<std::filesystem::path> shared_data_file(const std::string& relative);
 std::string skip_reason();

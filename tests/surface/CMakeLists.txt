@@ -30,7 +30,7 @@ toonstage_test(toonstage_coordinates_data_tests
   SOURCES coordinates_data_test.cpp
   DEPS toonstage_core_surface
   LABELS data)
-# The skin / cage-bind / cage-filter commands end to end (needs the CLI and ../shared/data).
+# The skin / cage-bind / cage-filter commands end to end (needs the CLI and tests/data).
 if(TARGET toonstage)
   add_test(NAME surface.cli_smoke
            COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/cli_smoke.sh" $<TARGET_FILE:toonstage>

@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # CLI smoke test of the surface commands: skin a CMU clip onto the performer, bind its cage,
 # cage-filter the sequence. Usage: cli_smoke.sh TOONSTAGE SOURCE_DIR WORK_DIR
-# Exit 77 (CTest: skipped) when ../shared/data is absent.
+# The clip comes from tests/data ($TOONSTAGE_SHARED_DATA overrides); exit 77 (CTest: skipped)
+# when it is absent.
 set -euo pipefail
 toonstage=$1 src=$2 work=$3
-bvh="${TOONSTAGE_SHARED_DATA:-$src/../shared/data}/bvh/cmu_02_04_jump.bvh"
+bvh="${TOONSTAGE_SHARED_DATA:-$src/tests/data}/bvh/cmu_02_04_jump.bvh"
 if [[ ! -f $bvh ]]; then
   echo "skipped: $bvh not found (shared data absent)"
   exit 77
