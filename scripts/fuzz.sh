@@ -9,13 +9,17 @@
 #                seed has already explored, and a red CI is a regression, not a lottery ticket.
 #   -b DIR       the clang build (default build-fuzz; configured and built here when needed)
 #   --save       copy every crash/timeout/oom input into tests/fuzz/regressions/<target>/
-#   TARGET       bvh c3d hub config api_json (default: every target the build has)
+#   TARGET       bvh c3d c3d_params hub config api_json (default: every target the build has)
 #
 # Seed corpora are made here, every run, under BUILD_DIR/fuzz-seeds/<target>/ from the
-# project's own inputs (tests/fuzz/seeds, tests/fuzz/regressions, config/*.yaml, the hub golden
-# capture) and the real files of ../shared/data ($TOONSTAGE_SHARED_DATA), which are read in
-# place and never copied into the repository. What the fuzzer learns accumulates in
-# BUILD_DIR/fuzz-corpus/<target>/ across runs. Exit status 1 when any target found a problem;
+# project's own inputs (tests/fuzz/seeds, tests/fuzz/regressions, the minimised corpora of
+# tests/fuzz/corpus, config/*.yaml, the hub golden capture) and the real files of tests/data
+# ($TOONSTAGE_SHARED_DATA overrides), read in place (c3d_params: their parameter sections cut
+# out). What the fuzzer learns accumulates in BUILD_DIR/fuzz-corpus/<target>/ across runs.
+#
+# Memory: every target runs under -rss_limit_mb (default 2048; c3d_params 256 with a small ASan
+# quarantine: the C3D parameter walk must stay within a small multiple of its input) and
+# -malloc_limit_mb. Exit status 1 when any target found a problem;
 # the reproducer is named in the summary (replay: BUILD_DIR/tests/fuzz/fuzz_<target> FILE).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -37,7 +41,7 @@ while [ $# -gt 0 ]; do
     *) targets+=("$1"); shift ;;
   esac
 done
-shared=${TOONSTAGE_SHARED_DATA:-$root/../shared/data}
+shared=${TOONSTAGE_SHARED_DATA:-$root/tests/data}
 
 # --- build (clang: libFuzzer ships with Debian's clang, libclang-rt-14-dev)
 if [ ! -f "$build/build.ninja" ]; then
@@ -49,13 +53,19 @@ if [ ! -f "$build/build.ninja" ]; then
     -DTOONSTAGE_WERROR=OFF >/dev/null
 fi
 echo "== building fuzz targets in $build"
-if ! cmake --build "$build" --target fuzz_all -j "${TOONSTAGE_JOBS:-2}" >"$build/fuzz-build.log" 2>&1; then
+build_targets=(fuzz_all)  # only the named ones when some are named
+if [ ${#targets[@]} -gt 0 ]; then
+  build_targets=()
+  for t in "${targets[@]}"; do build_targets+=("fuzz_$t"); done
+fi
+if ! cmake --build "$build" --target "${build_targets[@]}" -j "${TOONSTAGE_JOBS:-2}" \
+  >"$build/fuzz-build.log" 2>&1; then
   grep -E 'error|FAILED' "$build/fuzz-build.log" | head -20
   echo "fuzz.sh: the fuzz build failed (log: $build/fuzz-build.log)" >&2
   exit 2
 fi
 if [ ${#targets[@]} -eq 0 ]; then
-  for t in bvh c3d hub config api_json; do
+  for t in bvh c3d c3d_params hub config api_json; do
     [ -x "$build/tests/fuzz/fuzz_$t" ] && targets+=("$t")
   done
 fi
@@ -82,6 +92,7 @@ for t in "${targets[@]}"; do
   mkdir -p "$seeds/$t"
   add_dir "$t" "tests/fuzz/seeds/$t"
   add_dir "$t" "tests/fuzz/regressions/$t"
+  add_dir "$t" "tests/fuzz/corpus/$t"
 done
 if [ -d "$seeds/bvh" ] && [ -d "$shared/bvh" ]; then
   for f in "$shared"/bvh/*.bvh; do
@@ -96,6 +107,22 @@ if [ -d "$seeds/c3d" ]; then
     [ -d "$shared/$d" ] && find "$shared/$d" -name '*.c3d' -exec cp {} "$seeds/c3d/" \;
   done
 fi
+if [ -d "$seeds/c3d_params" ]; then
+  # The parameter section of each real C3D file (block byte 0 of the header .. the header's data
+  # block), the input fuzz_c3d_params takes.
+  for d in c3d c3d-org; do
+    [ -d "$shared/$d" ] || continue
+    for f in "$shared/$d"/*.c3d; do
+      pblock=$(od -An -tu1 -j0 -N1 "$f" | tr -d ' ')
+      dblock=$(od -An -tu2 --endian=little -j16 -N2 "$f" | tr -d ' ')
+      [ "$(od -An -tu1 -j$(( (pblock - 1) * 512 + 3 )) -N1 "$f" | tr -d ' ')" = 86 ] &&
+        dblock=$(od -An -tu2 --endian=big -j16 -N2 "$f" | tr -d ' ')
+      [ "$pblock" -ge 1 ] && [ "$dblock" -gt "$pblock" ] || continue
+      dd if="$f" of="$seeds/c3d_params/$(basename "$f" .c3d)-params.bin" bs=512 \
+        skip=$(( pblock - 1 )) count=$(( dblock - pblock )) status=none
+    done
+  done
+fi
 if [ -d "$seeds/config" ]; then
   find config -name '*.yaml' -exec cp {} "$seeds/config/" \;
 fi
@@ -106,7 +133,14 @@ if [ -d "$seeds/hub" ] && [ -f tests/drivers/fixtures/hub_stream.hex ]; then
 fi
 
 # --- run
-declare -A max_len=([bvh]=65536 [c3d]=65536 [hub]=8192 [config]=16384 [api_json]=16384)
+declare -A max_len=([bvh]=65536 [c3d]=65536 [c3d_params]=16384 [hub]=8192 [config]=16384
+                   [api_json]=16384)
+declare -A rss_mb=([c3d_params]=256)
+declare -A malloc_mb=([c3d_params]=64)
+# ASan holds freed memory in a quarantine (256 MB by default) that RSS counts: a target with a
+# tight RSS limit runs with a small one, so the limit measures what the parser keeps (the C3D
+# parameter walk peaks under 90 MB this way, 230 MB with the default quarantine).
+declare -A asan_opts=([c3d_params]=quarantine_size_mb=16)
 status=0
 summary=()
 for t in "${targets[@]}"; do
@@ -120,11 +154,14 @@ for t in "${targets[@]}"; do
   log=$build/fuzz-$t.log
   echo "== fuzz_$t for ${seconds}s ($(find "$seeds/$t" -type f | wc -l) seeds, corpus $(find "$corpus" -type f | wc -l))"
   before=$(find "$art" -type f | wc -l)
-  # -malloc_limit_mb: no single allocation of a parser may be this large for inputs this small
-  # (the "never allocates unbounded memory" rule); -timeout: a hang or quadratic blow-up fails.
+  # -rss_limit_mb / -malloc_limit_mb: the whole process, and any single allocation of a parser,
+  # stay under these for inputs this small (the "never allocates unbounded memory" rule);
+  # -timeout: a hang or quadratic blow-up fails.
   set +e
-  "$bin" "$corpus" "$seeds/$t" -max_total_time="$seconds" -seed="$seed" -max_len="${max_len[$t]}" \
-    -rss_limit_mb=2048 -malloc_limit_mb=512 -timeout=10 -print_final_stats=1 \
+  ASAN_OPTIONS="${ASAN_OPTIONS:+$ASAN_OPTIONS:}${asan_opts[$t]:-}" \
+    "$bin" "$corpus" "$seeds/$t" -max_total_time="$seconds" -seed="$seed" -max_len="${max_len[$t]}" \
+    -rss_limit_mb="${rss_mb[$t]:-2048}" -malloc_limit_mb="${malloc_mb[$t]:-512}" -timeout=10 \
+    -print_final_stats=1 \
     -artifact_prefix="$art/" "${dict[@]}" >"$log" 2>&1
   rc=$?
   set -e

@@ -1,11 +1,14 @@
 # Fuzzing (issue 8): one libFuzzer target per parser, built by the clang configuration of
 # scripts/fuzz.sh (TOONSTAGE_FUZZ=ON), and a gcc regression test that replays every stored input
-# (regressions/<target>/ = crash reproducers, seeds/<target>/ = small project-made seeds) in the
-# normal unit suite. Seed corpora from ../shared/data are made by scripts/fuzz.sh, never stored.
+# (regressions/<target>/ = crash reproducers, seeds/<target>/ = small project-made seeds,
+# corpus/<target>/ = a minimised corpus a fuzz run grew from project-made seeds) in the normal
+# unit suite. Seeds from the real files of tests/data are cut by scripts/fuzz.sh at run time,
+# never stored.
 
-set(_fuzz_targets bvh c3d hub config api_json)
+set(_fuzz_targets bvh c3d c3d_params hub config api_json)
 set(_fuzz_deps_bvh toonstage_core_motion)
 set(_fuzz_deps_c3d toonstage_core_motion)
+set(_fuzz_deps_c3d_params toonstage_core_motion)
 set(_fuzz_deps_hub toonstage_drivers_markers)
 set(_fuzz_deps_config toonstage_host)
 set(_fuzz_deps_api_json toonstage_host)

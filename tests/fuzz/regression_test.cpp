@@ -1,7 +1,8 @@
 // Replays every stored fuzz input through its target in the normal (gcc) build: the crash
-// reproducers under tests/fuzz/regressions/<target>/ and the project-made seeds under
-// tests/fuzz/seeds/<target>/. A failure names the input file; reproduce it in the fuzz build
-// with `build-fuzz/tests/fuzz/fuzz_<target> FILE`.
+// reproducers under tests/fuzz/regressions/<target>/, the project-made seeds under
+// tests/fuzz/seeds/<target>/ and the minimised corpora under tests/fuzz/corpus/<target>/.
+// A failure names the input file; reproduce it in the fuzz build with
+// `build-fuzz/tests/fuzz/fuzz_<target> FILE`.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -20,6 +21,7 @@ extern "C" int toonstage_fuzz_hub(const std::uint8_t*, std::size_t);
 extern "C" int toonstage_fuzz_config(const std::uint8_t*, std::size_t);
 extern "C" int toonstage_fuzz_api_json(const std::uint8_t*, std::size_t);
 extern "C" int toonstage_fuzz_c3d(const std::uint8_t*, std::size_t);
+extern "C" int toonstage_fuzz_c3d_params(const std::uint8_t*, std::size_t);
 
 namespace {
 
@@ -33,7 +35,7 @@ struct Target {
 std::vector<std::filesystem::path> inputs_of(const std::string& target) {
   std::vector<std::filesystem::path> files;
   const std::filesystem::path root(TOONSTAGE_FUZZ_INPUTS_DIR);
-  for (const char* kind : {"regressions", "seeds"}) {
+  for (const char* kind : {"regressions", "seeds", "corpus"}) {
     const auto dir = root / kind / target;
     if (!std::filesystem::is_directory(dir)) continue;
     for (const auto& e : std::filesystem::directory_iterator(dir)) {
@@ -70,7 +72,7 @@ TEST_P(FuzzRegression, EveryStoredInputPasses) {
 const Target kTargets[] = {
     {"bvh", toonstage_fuzz_bvh},       {"hub", toonstage_fuzz_hub},
     {"config", toonstage_fuzz_config}, {"api_json", toonstage_fuzz_api_json},
-    {"c3d", toonstage_fuzz_c3d},
+    {"c3d", toonstage_fuzz_c3d},       {"c3d_params", toonstage_fuzz_c3d_params},
 };
 
 INSTANTIATE_TEST_SUITE_P(Targets, FuzzRegression, testing::ValuesIn(kTargets),
