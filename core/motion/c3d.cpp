@@ -457,7 +457,11 @@ C3dFile parse_c3d(std::span<const std::uint8_t> bytes, const std::string& name,
   // rotations and no points takes its frame count from them.
   std::int64_t rot_frames = 0;
   if (rot.segments > 0) {
-    rot_frames = (frame_bytes > 0 ? frames : declared) * rot.ratio;
+    // Saturating: a declared count can be up to 1e15 (POINT:LONG_FRAMES), the ratio 65535.
+    const std::int64_t base = frame_bytes > 0 ? frames : declared;
+    rot_frames = base > std::numeric_limits<std::int64_t>::max() / rot.ratio
+                     ? std::numeric_limits<std::int64_t>::max()
+                     : base * rot.ratio;
     const std::uint64_t avail =
         rot.start >= b.size() ? 0 : (b.size() - rot.start) / rot.frame_bytes();
     if (frame_bytes == 0 && options.trust_data_size &&
