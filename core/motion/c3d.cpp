@@ -116,8 +116,8 @@ std::optional<double> first_number(const C3dParameter* p) {
   return p->numbers.front();
 }
 
-// Walks the entries from `start` + 4 to `end`, the end of the parameter section (see
-// parameter_section_end). Every entry is checked against the section, not the file: a count a
+// Walks the entries from `start` + 4 to `end`, the end of the parameter section (parse_c3d
+// works it out). Every entry is checked against the section, not the file: a count a
 // dimension declares, the data, the name. The walk only moves forward, past each entry's data,
 // so what it stores is bounded by the section's size.
 void parse_parameters(const Bytes& b, std::uint64_t start, std::uint64_t end, C3dFile& out) {
