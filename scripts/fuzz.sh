@@ -7,7 +7,8 @@
 #   -s SEED      libFuzzer's random seed (default 0 = a new one each run). scripts/test.sh fixes
 #                it, so the smoke in CI replays the mutation sequence a longer run with the same
 #                seed has already explored, and a red CI is a regression, not a lottery ticket.
-#   -b DIR       the clang build (default build-fuzz; configured and built here when needed)
+#   -b DIR       the clang build (default build-fuzz; configured and built here when needed:
+#                every fuzz target, or only the TARGETs named)
 #   --save       copy every crash/timeout/oom input into tests/fuzz/regressions/<target>/
 #   TARGET       bvh c3d c3d_params hub config api_json (default: every target the build has)
 #
@@ -19,8 +20,10 @@
 #
 # Memory: every target runs under -rss_limit_mb (default 2048; c3d_params 256 with a small ASan
 # quarantine: the C3D parameter walk must stay within a small multiple of its input) and
-# -malloc_limit_mb. Exit status 1 when any target found a problem;
-# the reproducer is named in the summary (replay: BUILD_DIR/tests/fuzz/fuzz_<target> FILE).
+# -malloc_limit_mb.
+#
+# Exit status 1 when any target found a problem; the reproducer is named in the summary
+# (replay: BUILD_DIR/tests/fuzz/fuzz_<target> FILE).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
@@ -36,7 +39,7 @@ while [ $# -gt 0 ]; do
     -b) build=$2; shift 2 ;;
     -s) seed=$2; shift 2 ;;
     --save) save=1; shift ;;
-    -h|--help) sed -n '2,20p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,/^set -euo/p' "$0" | grep '^#'; exit 0 ;;
     -*) echo "fuzz.sh: unknown option $1" >&2; exit 2 ;;
     *) targets+=("$1"); shift ;;
   esac
