@@ -116,16 +116,25 @@ std::optional<double> first_number(const C3dParameter* p) {
   return p->numbers.front();
 }
 
-void parse_parameters(const Bytes& b, std::uint64_t start, C3dFile& out) {
+// Walks the entries from `start` + 4 to `end`, the end of the parameter section (parse_c3d
+// works it out). Every entry is checked against the section, not the file: a count a
+// dimension declares, the data, the name. The walk only moves forward, past each entry's data,
+// so what it stores is bounded by the section's size.
+void parse_parameters(const Bytes& b, std::uint64_t start, std::uint64_t end, C3dFile& out) {
   std::map<int, std::string> groups;
   struct Pending {
     int group_id;
     C3dParameter p;
   };
   std::vector<Pending> params;
+  auto need = [&](std::uint64_t at, std::uint64_t n, const std::string& what) {
+    if (at > end || n > end - at) {
+      b.fail(at, what + " runs past the end of the parameter section (byte " + std::to_string(end) +
+                     ")");
+    }
+  };
   std::uint64_t at = start + 4;
-  const std::uint64_t end = b.size();
-  for (int guard = 0; guard < 100000; ++guard) {
+  for (int guard = 0; guard < 1000000; ++guard) {
     if (at + 2 > end) {
       out.warnings.push_back("parameter section ends without a terminating entry");
       break;
@@ -134,12 +143,13 @@ void parse_parameters(const Bytes& b, std::uint64_t start, C3dFile& out) {
     const int id = b.i8(at + 1);
     if (nchars == 0) break;
     const std::uint64_t entry = at;
-    b.need(at + 2, static_cast<std::uint64_t>(nchars) + 2, "a parameter name");
+    need(at + 2, static_cast<std::uint64_t>(nchars) + 2, "a parameter name");
     std::string name(reinterpret_cast<const char*>(b.data() + at + 2),
                      static_cast<std::size_t>(nchars));
     const std::uint64_t next_at = at + 2 + static_cast<std::uint64_t>(nchars);
     const int next = b.i16(next_at);
-    std::uint64_t p = next_at + 2;
+    std::uint64_t p = next_at + 2;  // past the entry's fixed part and data, once read
+    std::string* description = nullptr;
     if (id < 0) {
       groups[-id] = trim(name);
     } else if (id > 0) {
@@ -148,26 +158,35 @@ void parse_parameters(const Bytes& b, std::uint64_t start, C3dFile& out) {
       C3dParameter& par = pend.p;
       par.name = trim(name);
       par.offset = entry;
+      need(p, 2, "parameter '" + par.name + "'");
       par.type = b.i8(p);
       if (par.type != -1 && par.type != 1 && par.type != 2 && par.type != 4) {
         b.fail(p, "parameter '" + par.name + "' has unknown data type " + std::to_string(par.type));
       }
       const int ndims = b.u8(p + 1);
       p += 2;
-      std::uint64_t count = 1;
-      for (int d = 0; d < ndims; ++d) {
-        const int dim = b.u8(p + static_cast<std::uint64_t>(d));
-        par.dimensions.push_back(dim);
-        count *= static_cast<std::uint64_t>(dim);
-        // Stop before the product can overflow: no parameter is larger than the file.
-        if (count > b.size()) {
-          b.fail(p + static_cast<std::uint64_t>(d),
-                 "parameter '" + par.name + "' declares more data than the file holds");
+      need(p, static_cast<std::uint64_t>(ndims), "the dimensions of parameter '" + par.name + "'");
+      const std::uint64_t room = end - (p + static_cast<std::uint64_t>(ndims));
+      for (int d = 0; d < ndims; ++d)
+        par.dimensions.push_back(b.u8(p + static_cast<std::uint64_t>(d)));
+      // A zero dimension makes an empty parameter (Vicon writes 80×0 string arrays), however
+      // large the others are.
+      const bool empty =
+          std::find(par.dimensions.begin(), par.dimensions.end(), 0) != par.dimensions.end();
+      std::uint64_t count = empty ? 0 : 1;
+      for (int d = 0; d < ndims && !empty; ++d) {
+        count *= static_cast<std::uint64_t>(par.dimensions[static_cast<std::size_t>(d)]);
+        // Every element takes at least a byte of the section: checked at each dimension, so the
+        // product can neither overflow nor size an allocation past what the section holds.
+        if (count > room) {
+          b.fail(
+              p + static_cast<std::uint64_t>(d),
+              "parameter '" + par.name + "' declares more data than the parameter section holds");
         }
       }
       p += static_cast<std::uint64_t>(ndims);
       const std::uint64_t elem = static_cast<std::uint64_t>(std::abs(par.type));
-      b.need(p, count * elem, ("data of parameter '" + par.name + "'").c_str());
+      need(p, count * elem, "data of parameter '" + par.name + "'");
       if (par.type == -1) {
         // Strings: the first dimension is the length, the rest count the strings.
         const std::size_t len =
@@ -191,18 +210,34 @@ void parse_parameters(const Bytes& b, std::uint64_t start, C3dFile& out) {
         }
       }
       p += count * elem;
-      if (p < end) {
-        const int dlen = b.u8(p);
-        if (p + 1 + static_cast<std::uint64_t>(dlen) <= end) {
-          par.description = trim(std::string(reinterpret_cast<const char*>(b.data() + p + 1),
-                                             static_cast<std::size_t>(dlen)));
-        }
-      }
       params.push_back(std::move(pend));
+      description = &params.back().p.description;
+    }
+    // `p` is the end of what the entry must hold; "next" has to point at or past it.
+    if (next < 0) {
+      b.fail(next_at, "negative offset to the next parameter (" + std::to_string(next) +
+                          ": the walk would go backwards)");
+    }
+    const std::uint64_t target = next_at + static_cast<std::uint64_t>(next);
+    if (next != 0 && target < p) {
+      b.fail(next_at, "offset to the next parameter (" + std::to_string(next) +
+                          ") points inside this entry, which runs to byte " + std::to_string(p));
+    }
+    // The description (a length byte and text), when it lies before the next entry and inside
+    // the section.
+    const std::uint64_t limit = next == 0 ? end : std::min(target, end);
+    if (description && p < limit) {
+      const auto dlen = static_cast<std::uint64_t>(b.u8(p));
+      if (p + 1 + dlen <= limit) {
+        *description = trim(std::string(reinterpret_cast<const char*>(b.data() + p + 1),
+                                        static_cast<std::size_t>(dlen)));
+      }
     }
     if (next == 0) break;
-    if (next < 0) b.fail(next_at, "negative offset to the next parameter");
-    at = next_at + static_cast<std::uint64_t>(next);
+    // A last entry whose "next" points past the section (common in files from SGI writers):
+    // the section ends there, whatever the bytes beyond it look like.
+    if (target >= end) break;
+    at = target;
   }
   for (auto& pend : params) {
     auto it = groups.find(pend.group_id);
@@ -228,6 +263,65 @@ std::optional<std::int64_t> unsigned_count(const C3dParameter* p) {
   if (!v) return std::nullopt;
   if (p->type == 2 && *v < 0) return to_integer(*v) + 65536;
   return to_integer(*v);
+}
+
+// GROUP:LABELS, LABELS2, ... in order, `count` of them; names GROUP<n> where they run out.
+std::vector<std::string> labels_of(const C3dFile& f, const std::string& group, int count) {
+  std::vector<std::string> labels;
+  for (int k = 1; k < 1000 && static_cast<int>(labels.size()) < count; ++k) {
+    const auto* p = f.parameter(group, k == 1 ? "LABELS" : "LABELS" + std::to_string(k));
+    if (!p) break;
+    for (const auto& s : p->strings) {
+      if (static_cast<int>(labels.size()) < count) labels.push_back(s);
+    }
+  }
+  while (static_cast<int>(labels.size()) < count) {
+    labels.push_back(group + std::to_string(labels.size() + 1));
+  }
+  return labels;
+}
+
+// Where the ROTATION group's data is and how it is laid out (see c3d.hpp).
+struct RotationLayout {
+  int segments = 0;
+  std::uint64_t start = 0;  // byte offset of the first rotation frame
+  int ratio = 1;            // rotation frames per point frame
+  std::uint64_t frame_bytes() const { return static_cast<std::uint64_t>(segments) * 17 * 4; }
+};
+
+RotationLayout rotation_layout(const Bytes& b, std::uint64_t params_end, C3dFile& out) {
+  RotationLayout r;
+  const C3dParameter* used = out.parameter("ROTATION", "USED");
+  if (!used) return r;
+  const std::int64_t n = unsigned_count(used).value_or(0);
+  if (n <= 0) return r;
+  if (n > 65535) b.fail(used->offset, "ROTATION:USED is out of range");
+  const C3dParameter* ds = out.parameter("ROTATION", "DATA_START");
+  const std::int64_t block = unsigned_count(ds).value_or(0);
+  if (block <= 0) {
+    b.fail(ds ? ds->offset : used->offset,
+           "ROTATION:USED is " + std::to_string(n) + " but ROTATION:DATA_START is missing or 0");
+  }
+  r.start = static_cast<std::uint64_t>(block - 1) * kBlock;
+  if (r.start < params_end) {
+    b.fail(ds->offset, "ROTATION:DATA_START (block " + std::to_string(block) +
+                           ") lies inside the header or the parameter section");
+  }
+  r.segments = static_cast<int>(n);
+  // ROTATION:RATIO, else ROTATION:RATE / POINT:RATE (as ezc3d): whole rotation frames per
+  // point frame.
+  const auto ratio = first_number(out.parameter("ROTATION", "RATIO"));
+  const auto rate = first_number(out.parameter("ROTATION", "RATE"));
+  if (ratio && std::isfinite(*ratio) && *ratio >= 1.0) {
+    r.ratio = static_cast<int>(std::min(to_integer(*ratio), std::int64_t{65535}));
+  } else if (rate && std::isfinite(*rate) && *rate > 0.0 && out.rate > 0.0) {
+    r.ratio = static_cast<int>(std::clamp(std::round(*rate / out.rate), 1.0, 65535.0));
+  }
+  out.rotation_ratio = r.ratio;
+  out.rotation_rate =
+      rate && std::isfinite(*rate) && *rate > 0.0 ? *rate : out.rate * static_cast<double>(r.ratio);
+  out.rotation_labels = labels_of(out, "ROTATION", r.segments);
+  return r;
 }
 
 }  // namespace
@@ -269,7 +363,19 @@ C3dFile parse_c3d(std::span<const std::uint8_t> bytes, const std::string& name,
   const int analog_per_channel = b.u16(18);
   const float header_rate = b.f32(20);
 
-  parse_parameters(b, pstart, out);
+  // The parameter section ends where the header says the data starts. Its own block count (the
+  // third byte of the section) is used only when the header has no data block: writers get it
+  // wrong (c3d.org's Dance.c3d says 3 blocks and fills 6). Never past the file.
+  std::uint64_t pend = b.size();
+  if (const std::uint64_t d =
+          data_block > 0 ? static_cast<std::uint64_t>(data_block - 1) * kBlock : 0;
+      d > pstart) {
+    pend = d;
+  } else if (const int blocks = b.u8(pstart + 2); blocks > 0) {
+    pend = pstart + static_cast<std::uint64_t>(blocks) * kBlock;
+  }
+  pend = std::min<std::uint64_t>(pend, b.size());
+  parse_parameters(b, pstart, pend, out);
 
   out.point_scale = first_number(out.parameter("POINT", "SCALE")).value_or(header_scale);
   if (!std::isfinite(out.point_scale)) b.fail(12, "POINT:SCALE is not finite");
@@ -293,18 +399,7 @@ C3dFile parse_c3d(std::span<const std::uint8_t> bytes, const std::string& name,
     out.warnings.push_back("POINT:USED = " + std::to_string(*used) + " but the header says " +
                            std::to_string(points) + "; using the header");
   }
-  std::vector<std::string> labels;
-  for (int k = 1; k < 1000 && static_cast<int>(labels.size()) < points; ++k) {
-    const auto* p = out.parameter("POINT", k == 1 ? "LABELS" : "LABELS" + std::to_string(k));
-    if (!p) break;
-    for (const auto& s : p->strings) {
-      if (static_cast<int>(labels.size()) < points) labels.push_back(s);
-    }
-  }
-  while (static_cast<int>(labels.size()) < points) {
-    labels.push_back("POINT" + std::to_string(labels.size() + 1));
-  }
-  out.labels = std::move(labels);
+  out.labels = labels_of(out, "POINT", points);
 
   // Frame count, including the ways writers record more than 65535 frames.
   std::int64_t declared = last >= first ? last - first + 1 : 0;
@@ -340,6 +435,7 @@ C3dFile parse_c3d(std::span<const std::uint8_t> bytes, const std::string& name,
     }
   }
   if (dstart <= pstart) b.fail(16, "data section starts inside the parameter section");
+  const RotationLayout rot = rotation_layout(b, pend, out);
   std::int64_t frames = declared;
   if (frame_bytes > 0) {
     const std::uint64_t avail = dstart >= b.size() ? 0 : (b.size() - dstart) / frame_bytes;
@@ -353,14 +449,61 @@ C3dFile parse_c3d(std::span<const std::uint8_t> bytes, const std::string& name,
                              "; reading those");
       frames = static_cast<std::int64_t>(avail);
     }
-  } else {
+  } else if (rot.segments == 0) {
     if (declared > 0) out.warnings.push_back("no points and no analog channels: no frame data");
     frames = 0;
+  }
+  // Rotations: `ratio` per point frame, read to the last whole one the file holds. A file with
+  // rotations and no points takes its frame count from them.
+  std::int64_t rot_frames = 0;
+  if (rot.segments > 0) {
+    // Saturating: a declared count can be up to 1e15 (POINT:LONG_FRAMES), the ratio 65535.
+    const std::int64_t base = frame_bytes > 0 ? frames : declared;
+    rot_frames = base > std::numeric_limits<std::int64_t>::max() / rot.ratio
+                     ? std::numeric_limits<std::int64_t>::max()
+                     : base * rot.ratio;
+    const std::uint64_t avail =
+        rot.start >= b.size() ? 0 : (b.size() - rot.start) / rot.frame_bytes();
+    if (frame_bytes == 0 && options.trust_data_size &&
+        static_cast<std::uint64_t>(rot_frames) != avail) {
+      out.warnings.push_back("header declares " + std::to_string(rot_frames) +
+                             " rotation frames; reading the " + std::to_string(avail) +
+                             " in the file");
+      rot_frames = static_cast<std::int64_t>(avail);
+    } else if (static_cast<std::uint64_t>(rot_frames) > avail) {
+      out.warnings.push_back("header promises " + std::to_string(rot_frames) +
+                             " rotation frames but the rotation section holds " +
+                             std::to_string(avail) + "; reading those");
+      rot_frames = static_cast<std::int64_t>(avail);
+    }
+    if (frame_bytes == 0) frames = rot_frames / rot.ratio;
   }
   for (const auto& w : out.warnings) log::get("motion")->warn("{}: {}", name, w);
   if (!options.read_points) {
     out.points.resize(frames, 0);
+    out.rotations.resize(rot_frames, 0);
     return out;
+  }
+
+  out.rotations.resize(rot_frames, 16 * rot.segments);
+  out.rotation_reliability.resize(rot_frames, rot.segments);
+  out.rotation_valid.resize(rot_frames, rot.segments);
+  for (std::int64_t t = 0; t < rot_frames; ++t) {
+    const std::uint8_t* f =
+        b.data() + rot.start + static_cast<std::uint64_t>(t) * rot.frame_bytes();
+    for (int s = 0; s < rot.segments; ++s) {
+      const std::uint8_t* q = f + static_cast<std::uint64_t>(s) * 17 * 4;
+      bool finite = true;
+      for (int k = 0; k < 16; ++k) {
+        const double v = b.decode_f32(q + 4 * k);
+        finite = finite && std::isfinite(v);
+        out.rotations(t, 16 * s + k) = v;
+      }
+      const float reliability = b.decode_f32(q + 64);
+      const bool ok = finite && std::isfinite(reliability) && reliability >= 0.0f;
+      out.rotation_valid(t, s) = ok ? 1 : 0;
+      out.rotation_reliability(t, s) = ok ? reliability : -1.0f;
+    }
   }
 
   out.points.resize(frames, 3 * points);
