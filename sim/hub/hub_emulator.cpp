@@ -202,7 +202,7 @@ void HubEmulator::session(int fd) {
   while (alive && !shutdown_) {
     // How long until the next frame is due (in host time).
     int wait_ms = 50;
-    const bool exhausted = options_.max_frames && next_index_ >= options_.max_frames;
+    const bool exhausted = ended_ || (options_.max_frames && next_index_ >= options_.max_frames);
     if (streaming && !exhausted) {
       if (!options_.realtime) {
         wait_ms = 0;
@@ -262,8 +262,12 @@ void HubEmulator::session(int fd) {
       if (static_cast<double>(hub_time_us()) < due_hub) continue;
     }
     // Generate frame stream_k.
-    const std::uint64_t index = next_index_++;
     const double t = static_cast<double>(stream_k) / rate;
+    if (options_.stop_when && options_.stop_when(t)) {
+      ended_ = true;
+      continue;
+    }
+    const std::uint64_t index = next_index_++;
     hub::MarkerPacket mp;
     mp.frame = wire_frame++;
     mp.hub_time_us =

@@ -68,6 +68,10 @@ struct HubEmulatorOptions {
   std::uint64_t noise_seed = 7;
   bool realtime = true;          // pace by the hub clock; false: as fast as the host reads
   std::uint64_t max_frames = 0;  // stop generating after this many (0: endless)
+  // The end of the stream: generation stops for good the first time this returns true for the
+  // stream time t of the next frame (seconds since Start; unset: never). A non-looping clip.
+  using StopWhen = std::function<bool(double t)>;
+  StopWhen stop_when;
   std::chrono::milliseconds telemetry_interval{1000};
   HubFaultPlan faults;
 };
@@ -106,6 +110,7 @@ class HubEmulator {
   std::atomic<bool> shutdown_{false};
   stage::Nanos unplugged_until_ = 0;
   std::uint64_t next_index_ = 0;  // generated-frame index across sessions
+  bool ended_ = false;            // stop_when said so (across sessions, like next_index_)
   std::thread thread_;
 };
 

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdint>
 #include <numbers>
+#include <random>
 #include <stdexcept>
 #include <unordered_map>
 
@@ -536,7 +537,16 @@ Performer make_performer(const PerformerOptions& options) {
   return out;
 }
 
-motion::MotionClip performer_motion(double seconds, double rate_hz) {
+PerformerOptions performer_options_for_subdivisions(int subdivisions) {
+  if (subdivisions < 0 || subdivisions > 3)
+    throw std::invalid_argument("performer: subdivisions must be in [0, 3]");
+  static constexpr int kBudget[] = {1500, 6000, 24000, 80000};
+  PerformerOptions o;
+  o.target_vertices = kBudget[subdivisions];
+  return o;
+}
+
+motion::MotionClip performer_motion(double seconds, double rate_hz, std::uint32_t seed) {
   if (!(seconds > 0) || !(rate_hz > 0 && rate_hz <= 1000)) {
     throw std::invalid_argument("performer_motion: need seconds > 0 and rate_hz in (0, 1000]");
   }
@@ -561,10 +571,20 @@ motion::MotionClip performer_motion(double seconds, double rate_hz) {
   auto bump = [&](double s_, double a, double b_, double c, double d_) {
     return smooth((s_ - a) / (b_ - a)) * (1.0 - smooth((s_ - c) / (d_ - c)));
   };
-  const double radius = 0.8, omega = 2 * kPi / 12.0;  // one lap of the circle in 12 s
-  const double gait = 1.6;                            // strides per second per leg
+  double radius = 0.8;                    // m
+  const double omega = 2 * kPi / 12.0;    // one lap of the circle in 12 s
+  double gait = 1.6;                      // strides per second per leg
+  double start_s = 0.0, direction = 1.0;  // where in the cycle the clip starts; +1 = the
+  if (seed != 1) {                        // reference's counter-clockwise lap (seen from +Y)
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    start_s = 12.0 * u(rng);
+    direction = u(rng) < 0.5 ? -1.0 : 1.0;
+    radius = 0.6 + 0.4 * u(rng);
+    gait = 1.4 + 0.4 * u(rng);
+  }
   for (Eigen::Index t = 0; t < clip.channels.rows(); ++t) {
-    const double time = static_cast<double>(t) / rate_hz;
+    const double time = start_s + static_cast<double>(t) / rate_hz;
     // Jump event: the last 1.3 s of every 4 s cycle.
     const double cycle = std::fmod(time, 4.0);
     const double js = (cycle - 2.7) / 1.3;  // < 0 outside the jump
@@ -579,13 +599,13 @@ motion::MotionClip performer_motion(double seconds, double rate_hz) {
     const double w = 1.0 - bump(cycle, 2.3, 2.7, 3.85, 4.0);
     const double ph = 2 * kPi * gait * time;
     // Root: around the circle, bobbing with the gait; the jump adds crouch and flight.
-    const double x = radius * std::sin(omega * time);
-    const double z = radius * (std::cos(omega * time) - 1.0);
+    const double x = radius * std::sin(direction * omega * time);
+    const double z = radius * (std::cos(direction * omega * time) - 1.0);
     const double y = 0.02 * w * std::cos(2 * ph) - 0.16 * crouch + 0.35 * flight;
     clip.channels(t, 0) = x;
     clip.channels(t, 1) = y;
     clip.channels(t, 2) = z;
-    const double yaw = 90.0 + omega * time * 180.0 / kPi;
+    const double yaw = direction * (90.0 + omega * time * 180.0 / kPi);  // facing the walk
     set(t, "Hips", 3.0 * w * std::sin(ph), yaw, 8.0 * crouch);
     // Legs: hip flexion (negative X rotation swings the thigh forward), knee bends back.
     const double swing = 28.0 * w * std::sin(ph);

@@ -20,6 +20,7 @@
 #include <Eigen/Core>
 
 #include <array>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -69,6 +70,11 @@ struct Performer {
 // Builds the performer. Throws std::invalid_argument for options out of range.
 Performer make_performer(const PerformerOptions& options = {});
 
+// Template refinement levels (the daemon's `performer.subdivisions`): level n in [0, 3] has about
+// 4x the vertices of level n-1: ~1500, ~6000 (level 1, the PerformerOptions default), ~24000
+// and 80000 (the maximum). Throws std::invalid_argument outside [0, 3].
+PerformerOptions performer_options_for_subdivisions(int subdivisions);
+
 // The performer's skeleton alone (what make_performer puts in Performer::skeleton).
 motion::Skeleton performer_skeleton();
 
@@ -83,6 +89,10 @@ Eigen::Vector3f part_base_colour(BodyPart part);
 // A procedural clip on performer_skeleton(): walking on a 0.8 m circle with arm swing, and every
 // 4 s an anticipated jump (crouch, 0.35 m flight with arms thrown up, landing crouch). Smooth
 // except at take-off/landing (ballistic). seconds > 0, rate_hz in (0, 1000].
-motion::MotionClip performer_motion(double seconds, double rate_hz);
+// `seed` varies the performance: seed 1 is the reference clip above (the tests' and benchmarks');
+// any other seed draws where in the walk/jump cycle the clip starts (0-12 s in), the walking
+// direction, the circle's radius (0.6-1.0 m) and the stride rate (1.4-1.8 Hz). Same seed, same
+// clip.
+motion::MotionClip performer_motion(double seconds, double rate_hz, std::uint32_t seed = 1);
 
 }  // namespace toonstage::sim

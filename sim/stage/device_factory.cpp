@@ -1,5 +1,8 @@
 #include "sim/stage/device_factory.hpp"
 
+#include <stdexcept>
+#include <tuple>
+
 #include "sim/stage/performer_sources.hpp"
 #ifdef TOONSTAGE_HAVE_LIBUSB
 #include "drivers/markers/hub/usb_transport.hpp"
@@ -19,17 +22,23 @@ Status not_built(const std::string& backend, const char* option) {
           "backend '" + backend + "' is not compiled in (configure with -D" + option + "=ON)"};
 }
 
-// The performer and its motion are built once per process and shared by every sim device.
-std::shared_ptr<const Performer> shared_performer() {
-  static std::shared_ptr<const Performer> p = std::make_shared<const Performer>(make_performer());
+// The performer and its motion are built once per process (per options) and shared by every
+// sim device.
+std::shared_ptr<const Performer> shared_performer(const PerformerOptions& o) {
+  static std::mutex m;
+  static std::map<std::tuple<int, double, double, int>, std::shared_ptr<const Performer>> cache;
+  std::lock_guard lock(m);
+  auto& p = cache[{o.target_vertices, o.blend, o.weight_falloff, o.max_influences}];
+  if (!p) p = std::make_shared<const Performer>(make_performer(o));
   return p;
 }
-std::shared_ptr<const motion::MotionClip> shared_motion(double seconds) {
+std::shared_ptr<const motion::MotionClip> shared_motion(double seconds, std::uint32_t seed) {
   static std::mutex m;
-  static std::map<double, std::shared_ptr<const motion::MotionClip>> cache;
+  static std::map<std::pair<double, std::uint32_t>, std::shared_ptr<const motion::MotionClip>>
+      cache;
   std::lock_guard lock(m);
-  auto& c = cache[seconds];
-  if (!c) c = std::make_shared<const motion::MotionClip>(performer_motion(seconds, 120.0));
+  auto& c = cache[{seconds, seed}];
+  if (!c) c = std::make_shared<const motion::MotionClip>(performer_motion(seconds, 120.0, seed));
   return c;
 }
 
@@ -50,8 +59,17 @@ Status make_marker_source(const MarkerSourceSpec& spec,
         const motion::MarkerSet set = spec.marker_set.empty()
                                           ? motion::cmu31_marker_set()
                                           : motion::load_marker_set(spec.marker_set);
-        eo.markers = virtual_marker_model(*shared_motion(spec.performer_seconds), set);
-        if (spec.stage_clock && eo.realtime) eo.markers = on_stage_clock(std::move(eo.markers));
+        eo.markers =
+            virtual_marker_model(*shared_motion(spec.performer_seconds, spec.performer_seed), set);
+        const bool stage_clock = spec.stage_clock && eo.realtime;
+        if (stage_clock) eo.markers = on_stage_clock(std::move(eo.markers));
+        if (!spec.loop) {  // one clip, on the clock that poses it
+          const double end = spec.performer_seconds;
+          eo.stop_when =
+              stage_clock
+                  ? HubEmulatorOptions::StopWhen([end](double) { return stage_time_s() >= end; })
+                  : [end](double t) { return t >= end; };
+        }
       } catch (const std::exception& e) {
         return {Status::Code::kInvalidArgument, spec.id + ": marker set: " + e.what()};
       }
@@ -125,8 +143,13 @@ Status make_camera(const CameraSpec& spec, std::unique_ptr<drivers::CameraDevice
                                        spec.settings.width, spec.settings.height);
         view = ring[static_cast<std::size_t>(std::max(0, spec.ring_index))];
       }
-      o.source = performer_frame_source(view, shared_performer(),
-                                        shared_motion(spec.performer_seconds), spec.stage_clock);
+      try {
+        o.source = performer_frame_source(
+            view, shared_performer(spec.performer),
+            shared_motion(spec.performer_seconds, spec.performer_seed), spec.stage_clock);
+      } catch (const std::invalid_argument& e) {
+        return {Status::Code::kInvalidArgument, spec.id + ": performer: " + e.what()};
+      }
     }
     *out = std::make_unique<SimCamera>(std::move(o));
     return Status::ok();

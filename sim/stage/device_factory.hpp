@@ -19,6 +19,7 @@
 #include "drivers/sync/sync_line.hpp"
 #include "sim/cameras/sim_camera.hpp"
 #include "sim/hub/hub_emulator.hpp"
+#include "sim/performer/performer.hpp"
 #include "sim/sync/simulated_gpio.hpp"
 
 namespace toonstage::sim {
@@ -36,9 +37,12 @@ struct MarkerSourceSpec {
   bool realtime = true;
   std::uint64_t max_frames = 0;  // stop after this many frames (0: endless / the file)
   // hub-emulator: noise, occlusion and faults; its marker model defaults to the performer's
-  // virtual markers (`performer_seconds` of procedural motion).
+  // virtual markers (`performer_seconds` of procedural motion with `performer_seed`, see
+  // performer_motion). Without `loop` that model ends after one clip: the emulator stops
+  // sending once the clip's time (the stage clock's, with stage_clock) reaches its end.
   HubEmulatorOptions emulator;
   double performer_seconds = 30.0;
+  std::uint32_t performer_seed = 1;
   bool stage_clock = true;  // pose the performer at stage_time_s() (real-time emulator only)
   double step_m = 0.0;      // latency test event (with_step); 0 = off
   double step_interval_s = 0.5;
@@ -54,9 +58,11 @@ struct CameraSpec {
   SimCameraOptions sim;
   int ring_index = 0, ring_count = 4;
   std::optional<appearance::Camera> calibration;  // sim: render from here instead of the ring
-  bool test_pattern = false;        // sim: GL-free pattern instead of the performer render
-  double performer_seconds = 30.0;  // sim: the performer's clip (as the hub emulator's)
-  bool stage_clock = true;          // sim: pose the performer at stage_time_s()
+  bool test_pattern = false;         // sim: GL-free pattern instead of the performer render
+  double performer_seconds = 30.0;   // sim: the performer's clip (as the hub emulator's)
+  std::uint32_t performer_seed = 1;  // sim: ... and its seed (as the hub emulator's)
+  PerformerOptions performer;        // sim: the mesh it renders (as the pipeline's template)
+  bool stage_clock = true;           // sim: pose the performer at stage_time_s()
 };
 
 struct SyncSpec {

@@ -53,6 +53,37 @@ TEST(DeviceFactory, TheEmulatedHubStreamsThePerformersVirtualMarkers) {
   EXPECT_EQ(src->info().backend, "hub-emulator");
 }
 
+// markers.loop: false on the emulator: one performer clip, then the stream ends (it used to wrap).
+TEST(DeviceFactory, TheEmulatorWithoutLoopStopsAfterOneClip) {
+  for (const bool loop : {false, true}) {
+    MarkerSourceSpec spec;
+    spec.performer_seconds = 1.0;
+    spec.settings.rate_hz = 120;
+    spec.loop = loop;
+    spec.realtime = false;  // as fast as the host reads: the clip's 120 frames at once
+    std::unique_ptr<drivers::MarkerSource> src;
+    ASSERT_TRUE(make_marker_source(spec, &src));
+    std::mutex m;
+    std::uint64_t frames = 0;
+    ASSERT_TRUE(src->start([&](auto) {
+      std::lock_guard lock(m);
+      ++frames;
+    })) << src->health().last_error;
+    ASSERT_TRUE(wait_for([&] {
+      std::lock_guard lock(m);
+      return frames >= 120;
+    }));
+    std::this_thread::sleep_for(500ms);
+    src->stop();
+    std::lock_guard lock(m);
+    if (loop) {
+      EXPECT_GT(frames, 120u) << "a looping emulator keeps streaming";
+    } else {
+      EXPECT_EQ(frames, 120u) << "one second of clip at 120 Hz";
+    }
+  }
+}
+
 TEST(DeviceFactory, TheSimCameraRendersThePerformer) {
   CameraSpec spec;
   spec.settings.width = 160;

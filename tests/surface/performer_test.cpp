@@ -205,3 +205,40 @@ TEST(PerformerSkeleton, MatchesTheCmuCgspeedHierarchy) {
   }
   EXPECT_EQ(ours, cmu);
 }
+
+// The daemon's performer.seed: 1 is the reference clip; other seeds give other performances
+// (start in the cycle, direction, radius, stride), the same for the same seed.
+TEST(PerformerMotion, SeedVariesThePerformance) {
+  const motion::MotionClip ref = sim::performer_motion(3.0, 60.0);
+  EXPECT_TRUE(ref.channels.isApprox(sim::performer_motion(3.0, 60.0, 1).channels, 0.0));
+  const motion::MotionClip a = sim::performer_motion(3.0, 60.0, 2);
+  EXPECT_TRUE(a.channels.isApprox(sim::performer_motion(3.0, 60.0, 2).channels, 0.0));
+  ASSERT_EQ(a.channels.rows(), ref.channels.rows());
+  // A different root path (positions in metres).
+  EXPECT_GT((a.channels.leftCols(3) - ref.channels.leftCols(3)).cwiseAbs().maxCoeff(), 0.05);
+  EXPECT_GT((sim::performer_motion(3.0, 60.0, 3).channels.leftCols(3) - a.channels.leftCols(3))
+                .cwiseAbs()
+                .maxCoeff(),
+            0.05);
+  // Still on the floor and on a circle of at most 1 m radius around (0, 0, -r).
+  for (Eigen::Index t = 0; t < a.channels.rows(); ++t) {
+    EXPECT_LE(std::abs(a.channels(t, 0)), 1.0 + 1e-9);
+    EXPECT_LE(a.channels(t, 2), 1e-9);
+    EXPECT_GE(a.channels(t, 2), -2.0 - 1e-9);
+  }
+}
+
+// The daemon's performer.subdivisions: refinement levels of about 4x the vertices each.
+TEST(Performer, SubdivisionsRefineTheTemplate) {
+  EXPECT_EQ(sim::performer_options_for_subdivisions(1).target_vertices,
+            sim::PerformerOptions{}.target_vertices);
+  const int n0 =
+      sim::make_performer(sim::performer_options_for_subdivisions(0)).mesh.vertex_count();
+  const int n2 =
+      sim::make_performer(sim::performer_options_for_subdivisions(2)).mesh.vertex_count();
+  EXPECT_NEAR(n0, 1500, 0.15 * 1500);
+  EXPECT_NEAR(n2, 24000, 0.15 * 24000);
+  EXPECT_EQ(sim::performer_options_for_subdivisions(3).target_vertices, 80000);
+  EXPECT_THROW(sim::performer_options_for_subdivisions(4), std::invalid_argument);
+  EXPECT_THROW(sim::performer_options_for_subdivisions(-1), std::invalid_argument);
+}
