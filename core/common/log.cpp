@@ -52,9 +52,12 @@ std::shared_ptr<spdlog::logger> get(const std::string& category) {
   return logger;
 }
 
-bool set_levels(std::string_view spec, std::string* error) {
-  spdlog::level::level_enum default_level = registry().default_level;
-  std::map<std::string, spdlog::level::level_enum> overrides;
+namespace {
+
+// Parses "LEVEL[,cat=LEVEL...]": the default level (unchanged when the spec names none) and the
+// per-category overrides.
+bool parse_levels(std::string_view spec, spdlog::level::level_enum& default_level,
+                  std::map<std::string, spdlog::level::level_enum>& overrides, std::string* error) {
   std::size_t pos = 0;
   while (pos <= spec.size()) {
     const std::size_t comma = spec.find(',', pos);
@@ -77,6 +80,21 @@ bool set_levels(std::string_view spec, std::string* error) {
     if (comma == std::string_view::npos) break;
     pos = comma + 1;
   }
+  return true;
+}
+
+}  // namespace
+
+bool check_levels(std::string_view spec, std::string* error) {
+  spdlog::level::level_enum default_level = spdlog::level::info;
+  std::map<std::string, spdlog::level::level_enum> overrides;
+  return parse_levels(spec, default_level, overrides, error);
+}
+
+bool set_levels(std::string_view spec, std::string* error) {
+  spdlog::level::level_enum default_level = registry().default_level;
+  std::map<std::string, spdlog::level::level_enum> overrides;
+  if (!parse_levels(spec, default_level, overrides, error)) return false;
   auto& r = registry();
   std::lock_guard lock(r.mutex);
   r.default_level = default_level;

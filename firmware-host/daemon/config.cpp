@@ -1,5 +1,8 @@
 #include "firmware-host/daemon/config.hpp"
 
+#include "core/common/log.hpp"
+#include "firmware-host/daemon/auth.hpp"
+
 #include <algorithm>
 #include <cctype>
 #include <cmath>
@@ -191,11 +194,22 @@ void read_live_params(std::map<std::string, ConfigSection>& sections, LiveParams
 }  // namespace
 
 DaemonConfig parse_config(const std::string& text, const std::string& file,
-                          std::vector<KeyRecord>* keys) {
+                          std::vector<KeyRecord>* keys, const std::filesystem::path& base_dir) {
   YAML::Node root = parse_yaml(text, file);
   ConfigSection top(root, "", file, 1, keys);
   DaemonConfig c;
   c.file = file;
+  c.base_dir = base_dir;
+  // A file the configuration names as an input must exist (checked when the folder relative
+  // paths resolve against is known, i.e. for a configuration file).
+  auto require_file = [&](const ConfigSection& sec, const std::string& key,
+                          const std::string& value) {
+    if (base_dir.empty() || value.empty()) return;
+    std::error_code ec;
+    const auto path = c.resolve(value);
+    if (!std::filesystem::is_regular_file(path, ec))
+      sec.fail(key, "no such file: " + path.string());
+  };
 
   std::map<std::string, ConfigSection> s;
   for (const char* name :
@@ -231,11 +245,16 @@ DaemonConfig parse_config(const std::string& text, const std::string& file,
                      mf.clock_drift_ppm != 0;
     if (any && c.markers.backend != "hub-emulator")
       m.fail("faults", "fault injection needs backend hub-emulator");
+    // unplug_s has a non-zero default, so it counts as fault injection when it is written.
+    if (f.has("unplug_s") && c.markers.backend != "hub-emulator")
+      f.fail("unplug_s", "fault injection needs backend hub-emulator");
   }
   if ((c.markers.backend == "c3d-playback" || c.markers.backend == "bvh-playback") &&
       c.markers.file.empty()) {
     m.fail("file", "backend " + c.markers.backend + " needs a file");
   }
+  require_file(m, "file", c.markers.file);
+  require_file(m, "marker_set", c.markers.marker_set);
 
   std::set<std::string> camera_names;
   for (auto& cam : top.list("cameras", 16)) {
@@ -252,6 +271,10 @@ DaemonConfig parse_config(const std::string& text, const std::string& file,
     cc.fps = cam.number("fps", cc.fps, 1.0, 500.0);
     cc.pixel_format =
         cam.choice("pixel_format", cc.pixel_format, {"bgr8", "gray8", "yuyv", "mjpeg"});
+    // The simulated camera renders BGR and converts to grey; it has no YUYV or MJPEG path.
+    if (cc.backend == "sim" && cc.pixel_format != "bgr8" && cc.pixel_format != "gray8")
+      cam.fail("pixel_format", "backend sim produces bgr8 or gray8 only, not " + cc.pixel_format);
+    require_file(cam, "calibration", cc.calibration);
     cc.triggered = cam.boolean("triggered", cc.triggered);
     {
       auto f = cam.section("faults");
@@ -304,6 +327,11 @@ DaemonConfig parse_config(const std::string& text, const std::string& file,
   c.render.jpeg_quality =
       static_cast<int>(r.integer("jpeg_quality", c.render.jpeg_quality, 10, 100));
   c.render.view = r.string("view", c.render.view);
+  if (c.render.view != "front" && !camera_names.count(c.render.view)) {
+    std::string known = "front";
+    for (const auto& cam : c.cameras) known += ", " + cam.name;
+    r.fail("view", "'" + c.render.view + "' is neither front nor a camera's name (" + known + ")");
+  }
 
   auto& mo = s.at("monitor");
   c.monitor.enabled = mo.boolean("enabled", c.monitor.enabled);
@@ -329,6 +357,10 @@ DaemonConfig parse_config(const std::string& text, const std::string& file,
   c.recorder.directory = rc.string("directory", c.recorder.directory);
   c.recorder.autostart = rc.boolean("autostart", c.recorder.autostart);
   c.recorder.take_name = rc.string("take_name", c.recorder.take_name);
+  if (!c.recorder.take_name.empty() && !is_safe_take_name(c.recorder.take_name))
+    rc.fail("take_name", "'" + c.recorder.take_name +
+                             "': take names are 1-64 characters of [A-Za-z0-9._-], not starting "
+                             "with '.'");
   c.recorder.video = rc.choice("video", c.recorder.video, {"avi", "png", "none"});
   c.recorder.markers = rc.boolean("markers", c.recorder.markers);
   c.recorder.flush_interval_ms =
@@ -338,6 +370,10 @@ DaemonConfig parse_config(const std::string& text, const std::string& file,
   auto& d = s.at("daemon");
   c.state_directory = d.string("state_directory", c.state_directory);
   c.log_level = d.string("log_level", c.log_level);
+  if (std::string err; !log::check_levels(c.log_level, &err)) d.fail("log_level", err);
+  // Relative to the configuration's folder, as every path key (the embedded default has none).
+  if (!c.state_directory.empty() && !base_dir.empty())
+    c.state_directory = c.resolve(c.state_directory).string();
 
   read_live_params(s, c.params);
 
@@ -358,15 +394,116 @@ DaemonConfig load_config(const std::filesystem::path& file) {
   }
   std::stringstream ss;
   ss << in.rdbuf();
-  DaemonConfig c = parse_config(ss.str(), file.string());
-  c.base_dir = std::filesystem::absolute(file).parent_path();
-  return c;
+  return parse_config(ss.str(), file.string(), nullptr,
+                      std::filesystem::absolute(file).parent_path());
 }
 
 DaemonConfig default_config() {
+  // The embedded default names no files; its relative paths (none) would resolve in the
+  // working directory.
   DaemonConfig c = parse_config(embedded_sim_stage_yaml(), "<embedded sim-stage.yaml>");
   c.base_dir = std::filesystem::current_path();
   return c;
+}
+
+}  // namespace toonstage::host
+
+namespace toonstage::host {
+
+std::vector<std::pair<std::string, std::string>> restart_values(const DaemonConfig& c) {
+  std::vector<std::pair<std::string, std::string>> v;
+  auto add = [&v](const std::string& key, const nlohmann::json& value) {
+    v.emplace_back(key, value.dump());
+  };
+  add("stage.name", c.stage_name);
+  add("daemon.state_directory", c.state_directory);
+  add("daemon.log_level", c.log_level);
+  const auto& m = c.markers;
+  add("markers.backend", m.backend);
+  add("markers.device", m.device);
+  add("markers.file", m.file);
+  add("markers.marker_set", m.marker_set);
+  add("markers.rate_hz", m.rate_hz);
+  add("markers.loop", m.loop);
+  add("markers.noise_mm", m.noise_mm);
+  add("markers.dropout", m.dropout);
+  add("markers.up_axis", m.up_axis);
+  add("markers.faults.unplug_every_s", m.faults.unplug_every_s);
+  add("markers.faults.unplug_s", m.faults.unplug_s);
+  add("markers.faults.corrupt_ratio", m.faults.corrupt_ratio);
+  add("markers.faults.drop_ratio", m.faults.drop_ratio);
+  add("markers.faults.clock_drift_ppm", m.faults.clock_drift_ppm);
+  add("cameras", c.cameras.size());
+  for (std::size_t i = 0; i < c.cameras.size(); ++i) {
+    const auto& k = c.cameras[i];
+    const std::string p = "cameras[" + std::to_string(i) + "].";
+    add(p + "name", k.name);
+    add(p + "backend", k.backend);
+    add(p + "device", k.device);
+    add(p + "calibration", k.calibration);
+    add(p + "width", k.width);
+    add(p + "height", k.height);
+    add(p + "fps", k.fps);
+    add(p + "pixel_format", k.pixel_format);
+    add(p + "triggered", k.triggered);
+    add(p + "faults.stall_at_s", k.stall_at_s);
+    add(p + "faults.stall_s", k.stall_s);
+  }
+  add("sync.backend", c.sync.backend);
+  add("sync.chip", c.sync.chip);
+  add("sync.line", c.sync.line);
+  add("sync.rate_hz", c.sync.rate_hz);
+  add("performer.seconds", c.performer.seconds);
+  add("performer.seed", c.performer.seed);
+  add("performer.subdivisions", c.performer.subdivisions);
+  add("performer.step_m", c.performer.step_m);
+  add("performer.step_interval_s", c.performer.step_interval_s);
+  add("pipeline.queue_depth", c.pipeline.queue_depth);
+  add("pipeline.max_skew_ms", c.pipeline.max_skew_ms);
+  add("pipeline.watchdog_stall_s", c.pipeline.watchdog_stall_s);
+  add("pipeline.realtime_priority", c.pipeline.realtime_priority);
+  add("surface.skinning", c.surface.skinning);
+  add("surface.cage_filter", c.surface.cage_filter);
+  add("surface.cage_resolution", c.surface.cage_resolution);
+  add("render.width", c.render.width);
+  add("render.height", c.render.height);
+  add("render.fps", c.render.fps);
+  add("render.jpeg_quality", c.render.jpeg_quality);
+  add("render.view", c.render.view);
+  add("monitor.enabled", c.monitor.enabled);
+  add("monitor.bind", c.monitor.bind);
+  add("monitor.port", c.monitor.port);
+  add("monitor.token_file", c.monitor.token_file);
+  add("monitor.max_clients", c.monitor.max_clients);
+  add("monitor.client_buffer_frames", c.monitor.client_buffer_frames);
+  add("monitor.max_request_bytes", c.monitor.max_request_bytes);
+  add("osc.enabled", c.osc.enabled);
+  add("osc.host", c.osc.host);
+  add("osc.port", c.osc.port);
+  add("osc.prefix", c.osc.prefix);
+  const auto& r = c.recorder;
+  add("recorder.directory", r.directory);
+  add("recorder.autostart", r.autostart);
+  add("recorder.take_name", r.take_name);
+  add("recorder.video", r.video);
+  add("recorder.markers", r.markers);
+  add("recorder.flush_interval_ms", r.flush_interval_ms);
+  add("recorder.max_seconds", r.max_seconds);
+  return v;
+}
+
+std::vector<std::string> keys_needing_restart(const DaemonConfig& running,
+                                              const DaemonConfig& next) {
+  const auto a = restart_values(running), b = restart_values(next);
+  std::map<std::string, std::string> before(a.begin(), a.end());
+  std::vector<std::string> out;
+  const bool same_cameras = running.cameras.size() == next.cameras.size();
+  for (const auto& [key, value] : b) {
+    if (!same_cameras && key.rfind("cameras[", 0) == 0) continue;  // "cameras" says it
+    auto it = before.find(key);
+    if (it == before.end() || it->second != value) out.push_back(key);
+  }
+  return out;
 }
 
 }  // namespace toonstage::host

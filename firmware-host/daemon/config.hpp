@@ -171,13 +171,26 @@ struct DaemonConfig {
   std::filesystem::path resolve(const std::string& p) const;
 };
 
-// Parses and validates. Throws ConfigError (file, line, key) on any problem.
+// Parses and validates. Throws ConfigError (file, line, key) on any problem. With a `base_dir`
+// (the configuration file's folder; load_config passes it) relative paths resolve against it,
+// daemon.state_directory is made absolute, and the input files it names (markers.file,
+// markers.marker_set, cameras[].calibration) must exist.
 DaemonConfig parse_config(const std::string& text, const std::string& file,
-                          std::vector<KeyRecord>* keys = nullptr);
+                          std::vector<KeyRecord>* keys = nullptr,
+                          const std::filesystem::path& base_dir = {});
 DaemonConfig load_config(const std::filesystem::path& file);
 // The embedded default (config/sim-stage.yaml compiled in).
 const std::string& embedded_sim_stage_yaml();
 DaemonConfig default_config();
+
+// The keys whose value differs between the running configuration and `next` (a re-read file)
+// and that need a restart to take effect: every key except the live ones (live_param_specs),
+// dotted as in the YAML (camera keys as "cameras[N].key"; a different camera count is
+// "cameras"). Empty when only live keys changed. SIGHUP logs them.
+std::vector<std::string> keys_needing_restart(const DaemonConfig& running,
+                                              const DaemonConfig& next);
+// What keys_needing_restart compares: every non-live key with its value as JSON text.
+std::vector<std::pair<std::string, std::string>> restart_values(const DaemonConfig& c);
 
 }  // namespace toonstage::host
 

@@ -267,9 +267,17 @@ int run_daemon(const DaemonOptions& options) {
       if (options.config) {
         try {
           DaemonConfig next = load_config(*options.config);
+          // The command-line overrides hold for the re-read file as for the first.
+          if (options.bind) next.monitor.bind = *options.bind;
+          if (options.port) next.monitor.port = *options.port;
           params.replace(next.params);
-          logger->info("SIGHUP: live parameters re-read from {} (other keys need a restart)",
-                       options.config->string());
+          logger->info("SIGHUP: live parameters re-read from {}", options.config->string());
+          const auto ignored = keys_needing_restart(config, next);
+          if (!ignored.empty()) {
+            std::string list;
+            for (const auto& k : ignored) list += (list.empty() ? "" : ", ") + k;
+            logger->warn("SIGHUP: changed but not applied, need a restart: {}", list);
+          }
         } catch (const ConfigError& e) {
           logger->error("SIGHUP: {} (keeping the running parameters)", e.what());
         }

@@ -317,7 +317,7 @@ Status Pipeline::start() {
   // The template character: the procedural performer (skinning, colour and render).
   if (options_.render) {
     try {
-      impl_->performer = sim::make_performer(sim::PerformerOptions{});
+      impl_->performer = sim::make_performer(performer_options(config_));
     } catch (const std::exception& e) {
       return {Status::Code::kInternal, std::string("template character: ") + e.what()};
     }

@@ -9,6 +9,10 @@
 
 namespace toonstage::host {
 
+sim::PerformerOptions performer_options(const DaemonConfig& c) {
+  return sim::performer_options_for_subdivisions(c.performer.subdivisions);
+}
+
 sim::MarkerSourceSpec marker_spec(const DaemonConfig& c) {
   sim::MarkerSourceSpec s;
   s.backend = c.markers.backend;
@@ -24,6 +28,7 @@ sim::MarkerSourceSpec marker_spec(const DaemonConfig& c) {
   s.emulator.occlusion_prob = c.markers.dropout;
   s.emulator.default_rate_hz = c.markers.rate_hz;
   s.performer_seconds = c.performer.seconds;
+  s.performer_seed = c.performer.seed;
   const auto& f = c.markers.faults;
   auto& plan = s.emulator.faults;
   plan.corrupt_prob = f.corrupt_ratio;
@@ -59,6 +64,8 @@ sim::CameraSpec camera_spec(const DaemonConfig& c, std::size_t i) {
   s.ring_index = static_cast<int>(i);
   s.ring_count = static_cast<int>(c.cameras.size());
   s.performer_seconds = c.performer.seconds;
+  s.performer_seed = c.performer.seed;
+  s.performer = performer_options(c);
   if (cc.stall_at_s > 0) {  // a stall: the frames of that window never arrive
     const auto first = static_cast<std::uint64_t>(cc.stall_at_s * cc.fps);
     const auto last = static_cast<std::uint64_t>((cc.stall_at_s + cc.stall_s) * cc.fps);

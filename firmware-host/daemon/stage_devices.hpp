@@ -23,6 +23,9 @@
 namespace toonstage::host {
 
 // The daemon's config sections -> the factory's specs.
+// The procedural performer of `performer.subdivisions`: the pipeline's template and the mesh the
+// sim cameras film (performer.seed drives the motion of both the markers and the cameras).
+sim::PerformerOptions performer_options(const DaemonConfig& c);
 sim::MarkerSourceSpec marker_spec(const DaemonConfig& c);
 sim::CameraSpec camera_spec(const DaemonConfig& c, std::size_t camera);
 sim::SyncSpec sync_spec(const DaemonConfig& c);

@@ -5,7 +5,10 @@
 #include <set>
 #include <sstream>
 
+#include "core/appearance/camera.hpp"
 #include "firmware-host/daemon/config.hpp"
+#include "firmware-host/daemon/daemon.hpp"
+#include "firmware-host/daemon/stage_devices.hpp"
 #include "tests/support/test_data.hpp"
 
 using namespace toonstage;
@@ -60,6 +63,27 @@ TEST(Config, StageExampleParses) {
   EXPECT_TRUE(backends.count("v4l2"));
 }
 
+// The example stage ships what it names: --check-config accepts it, and every file it points at
+// exists (the calibrations load, at the camera's size).
+TEST(Config, StageExampleNamesOnlyFilesThatExist) {
+  const auto path = test::source_dir() / "config" / "stage-example.yaml";
+  DaemonOptions o;
+  o.config = path;
+  o.check_only = true;
+  EXPECT_EQ(run_daemon(o), 0);
+  const DaemonConfig c = load_config(path);
+  ASSERT_FALSE(c.markers.marker_set.empty());
+  EXPECT_TRUE(std::filesystem::is_regular_file(c.resolve(c.markers.marker_set)));
+  for (const auto& cam : c.cameras) {
+    ASSERT_FALSE(cam.calibration.empty()) << cam.name;
+    const auto file = c.resolve(cam.calibration);
+    ASSERT_TRUE(std::filesystem::is_regular_file(file)) << file;
+    const auto model = appearance::load_camera(file);
+    EXPECT_EQ(model.width, cam.width) << file;
+    EXPECT_EQ(model.height, cam.height) << file;
+  }
+}
+
 TEST(Config, EmptyDocumentGivesDefaults) {
   DaemonConfig c = parse_config("", "t.yaml");
   EXPECT_EQ(c.monitor.port, 8080);
@@ -94,6 +118,157 @@ TEST(Config, CrossFieldRules) {
   expect_error("markers:\n  backend: c3d-playback\n", 1, "markers.file", "needs a file");
   expect_error("cameras:\n  - name: a\n  - name: a\n", 3, "cameras[1].name", "duplicate");
   expect_error("osc:\n  prefix: nope\n", 2, "osc.prefix", "start with '/'");
+}
+
+// Issue 18: every documented key does what it says, or the parser refuses the value.
+TEST(Config, RenderViewIsFrontOrACamerasName) {
+  expect_error("render:\n  view: side\n", 2, "render.view", "neither front nor a camera");
+  expect_error("cameras:\n  - name: c0\nrender:\n  view: c1\n", 4, "render.view", "c0");
+  EXPECT_EQ(parse_config("cameras:\n  - name: c0\nrender:\n  view: c0\n", "t.yaml").render.view,
+            "c0");
+  EXPECT_EQ(parse_config("render:\n  view: front\n", "t.yaml").render.view, "front");
+}
+
+TEST(Config, LogLevelAndTakeNameAreCheckedWhenParsed) {
+  expect_error("daemon:\n  log_level: loud\n", 2, "daemon.log_level", "unknown log level 'loud'");
+  expect_error("daemon:\n  log_level: info,pipeline=chatty\n", 2, "daemon.log_level", "chatty");
+  EXPECT_EQ(parse_config("daemon:\n  log_level: warn,pipeline=debug\n", "t.yaml").log_level,
+            "warn,pipeline=debug");
+  expect_error("recorder:\n  take_name: ../escape\n", 2, "recorder.take_name", "take names");
+  expect_error("recorder:\n  take_name: .hidden\n", 2, "recorder.take_name", "take names");
+  EXPECT_EQ(parse_config("recorder:\n  take_name: scene-1.a\n", "t.yaml").recorder.take_name,
+            "scene-1.a");
+}
+
+TEST(Config, FaultKeysOnlyWithTheEmulator) {
+  expect_error("markers:\n  backend: usb-hub\n  faults:\n    unplug_s: 2\n", 4,
+               "markers.faults.unplug_s", "needs backend hub-emulator");
+  EXPECT_DOUBLE_EQ(
+      parse_config("markers:\n  faults:\n    unplug_s: 2\n", "t.yaml").markers.faults.unplug_s,
+      2.0);
+}
+
+TEST(Config, SimCamerasOnlyTakeTheFormatsTheyProduce) {
+  expect_error("cameras:\n  - name: a\n    pixel_format: yuyv\n", 3, "cameras[0].pixel_format",
+               "bgr8 or gray8 only");
+  expect_error("cameras:\n  - name: a\n    backend: sim\n    pixel_format: mjpeg\n", 4,
+               "cameras[0].pixel_format", "bgr8 or gray8 only");
+  EXPECT_EQ(parse_config("cameras:\n  - name: a\n    pixel_format: gray8\n", "t.yaml")
+                .cameras[0]
+                .pixel_format,
+            "gray8");
+  EXPECT_EQ(parse_config("cameras:\n  - {name: a, backend: v4l2, device: /dev/video0, "
+                         "pixel_format: yuyv}\n",
+                         "t.yaml")
+                .cameras[0]
+                .pixel_format,
+            "yuyv");
+}
+
+TEST(Config, RelativePathsResolveAgainstTheFilesFolder) {
+  test::TempDir dir("cfgpaths");
+  const auto cfg = dir.path() / "stage.yaml";
+  std::ofstream(cfg) << "daemon:\n  state_directory: state\n";
+  const DaemonConfig c = load_config(cfg);
+  EXPECT_EQ(std::filesystem::path(c.state_directory),
+            std::filesystem::absolute(dir.path()) / "state");
+  // The daemon's state folder is that one whatever the working directory.
+  EXPECT_EQ(resolve_state_directory(std::nullopt, c.state_directory),
+            std::filesystem::absolute(dir.path()) / "state");
+  std::ofstream(cfg) << "daemon:\n  state_directory: /abs/state\n";
+  EXPECT_EQ(load_config(cfg).state_directory, "/abs/state");
+}
+
+TEST(Config, NamedInputFilesMustExist) {
+  test::TempDir dir("cfgfiles");
+  const auto cfg = dir.path() / "stage.yaml";
+  std::ofstream(cfg) << "markers:\n  marker_set: sets/nope.yaml\n";
+  try {
+    load_config(cfg);
+    FAIL() << "a missing marker set was accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.key(), "markers.marker_set");
+    EXPECT_EQ(e.line(), 2u);
+    EXPECT_NE(std::string(e.what()).find("no such file"), std::string::npos) << e.what();
+  }
+  std::ofstream(cfg) << "cameras:\n  - name: a\n    calibration: calib/a.yaml\n";
+  EXPECT_THROW(load_config(cfg), ConfigError);
+  std::filesystem::create_directories(dir.path() / "calib");
+  std::ofstream(dir.path() / "calib" / "a.yaml") << "%YAML:1.0\n";
+  EXPECT_EQ(load_config(cfg).cameras.size(), 1u);
+}
+
+// --check-config refuses what a start would refuse (the same parser), naming the key.
+TEST(Config, CheckConfigRefusesWhatAStartRefuses) {
+  test::TempDir dir("checkcfg");
+  auto check = [&](const std::string& yaml) {
+    const auto cfg = dir.path() / "c.yaml";
+    std::ofstream(cfg) << yaml;
+    DaemonOptions o;
+    o.config = cfg;
+    o.check_only = true;
+    return run_daemon(o);
+  };
+  EXPECT_EQ(check("stage:\n  name: ok\n"), 0);
+  EXPECT_EQ(check("daemon:\n  log_level: loud\n"), 2);
+  EXPECT_EQ(check("recorder:\n  take_name: ../x\n"), 2);
+  EXPECT_EQ(check("render:\n  view: nowhere\n"), 2);
+}
+
+TEST(ConfigReload, NamesTheKeysThatNeedARestart) {
+  const std::string base =
+      "cameras:\n  - {name: c0, fps: 30}\nrender: {width: 640}\nfilter: {sigma_s: 0.05}\n";
+  const DaemonConfig running = parse_config(base, "t.yaml");
+  EXPECT_TRUE(keys_needing_restart(running, parse_config(base, "t.yaml")).empty());
+  // Live keys apply: nothing to report.
+  EXPECT_TRUE(keys_needing_restart(
+                  running, parse_config("cameras:\n  - {name: c0, fps: 30}\nrender: {width: 640, "
+                                        "outline: false}\nfilter: {sigma_s: 0.08}\n",
+                                        "t.yaml"))
+                  .empty());
+  const auto changed = keys_needing_restart(
+      running, parse_config("cameras:\n  - {name: c0, fps: 25}\nrender: {width: 800}\nfilter: "
+                            "{sigma_s: 0.08}\nmonitor: {port: 9090}\n",
+                            "t.yaml"));
+  EXPECT_EQ(changed, (std::vector<std::string>{"cameras[0].fps", "render.width", "monitor.port"}));
+  EXPECT_EQ(keys_needing_restart(running,
+                                 parse_config("cameras:\n  - {name: c0}\n  - {name: c1}\nrender: "
+                                              "{width: 640}\n",
+                                              "t.yaml")),
+            (std::vector<std::string>{"cameras"}));
+}
+
+// Every key the parser reads that is not live is compared on reload (a key added to the schema
+// and forgotten there would silently never warn).
+TEST(ConfigReload, EveryRestartKeyIsCompared) {
+  std::vector<KeyRecord> keys;
+  parse_config(embedded_sim_stage_yaml(), "sim", &keys);
+  std::set<std::string> live, schema, compared;
+  for (const auto& s : live_param_specs()) live.insert(s.key);
+  for (const auto& k : keys)
+    if (k.type != "section" && k.type != "list" && !live.count(k.key)) schema.insert(k.key);
+  for (const auto& [key, value] : restart_values(default_config())) {
+    compared.insert(std::regex_replace(key, std::regex(R"(\[[0-9]+\])"), "[]"));
+  }
+  compared.erase("cameras");  // the count
+  EXPECT_EQ(compared, schema);
+}
+
+// performer.seed and performer.subdivisions reach the devices that pose the performer (the hub
+// emulator's markers, the sim cameras' renders) and the pipeline's template (performer_options).
+TEST(StageDevices, PerformerKeysReachTheMarkersTheCamerasAndTheTemplate) {
+  const DaemonConfig c = parse_config(
+      "performer: {seed: 7, subdivisions: 0, seconds: 12}\ncameras:\n  - {name: a}\n", "t.yaml");
+  EXPECT_EQ(performer_options(c).target_vertices, 1500);
+  const auto m = marker_spec(c);
+  EXPECT_EQ(m.performer_seed, 7u);
+  EXPECT_DOUBLE_EQ(m.performer_seconds, 12.0);
+  const auto cam = camera_spec(c, 0);
+  EXPECT_EQ(cam.performer_seed, 7u);
+  EXPECT_EQ(cam.performer.target_vertices, 1500);
+  EXPECT_FALSE(marker_spec(parse_config("markers: {loop: false}\n", "t.yaml")).loop);
+  EXPECT_EQ(performer_options(default_config()).target_vertices,
+            sim::PerformerOptions{}.target_vertices);
 }
 
 TEST(Config, SyntaxErrorNamesLine) {
