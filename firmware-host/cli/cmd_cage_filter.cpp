@@ -1,14 +1,21 @@
 // toonstage cage-filter MESHSEQ CAGE -o OUTDIR: the paper's cage-based squash-and-stretch
 // (§4.1) on a dense mesh sequence (a folder of OBJ/PLY frames with one connectivity).
-//   CAGE: a cage file, or `box` (a subdivided box around the first frame).
+//   CAGE: a cage file, or `box` (a subdivided box around the bind mesh). `auto` is the same box
+//         here: a mesh sequence carries no skeleton, so the humanoid cage that `cage-bind
+//         performer auto` fits is not available; pass it as a file (skin --write-cage).
+// The sequence's frame rate: --rate, else MESHSEQ/sequence.json (written by `toonstage skin`);
+// with neither the command refuses to guess.
 // Binds the cage to --bind (the template's rest pose; default the first frame) (harmonic or mean
 // value coordinates, reduced to --keep per vertex), then per frame: handle fit, streaming LoG on
 // the handle trajectories, rebuild
 // (--variant detail: v + W(c~ - c), the default; paper: W c~), optional cosine in-betweens.
+#include <nlohmann/json.hpp>
+
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <memory>
 #include <numbers>
 #include <string>
@@ -27,11 +34,39 @@ namespace {
 
 struct Options {
   std::string seq, cage, output, variant = "detail", coords = "hc", cache, format = "ply", bind;
-  double sigma = 0.05, amplitude = 1.0, rate = 30.0, regularisation = 1e-6;
+  double sigma = 0.05, amplitude = 1.0, rate = 0.0, regularisation = 1e-6;  // rate 0: unset
   int resolution = 64, keep = 16, inbetween = 0;
 };
 
+// The sequence's rate: --rate, else sequence.json's rate_hz; `from` says which.
+double sequence_rate(const Options& o, std::string* from) {
+  const auto meta_file = std::filesystem::path(o.seq) / "sequence.json";
+  double meta_rate = 0.0;
+  if (std::filesystem::exists(meta_file)) {
+    std::ifstream in(meta_file);
+    const auto j = nlohmann::json::parse(in, nullptr, false);
+    if (j.is_discarded() || !j.is_object() || !j.contains("rate_hz") || !j["rate_hz"].is_number() ||
+        !(j["rate_hz"].get<double>() > 0))
+      throw toonstage::Error(meta_file.string() + ": no positive rate_hz in it");
+    meta_rate = j["rate_hz"].get<double>();
+  }
+  if (o.rate > 0) {
+    *from = meta_rate > 0 && std::abs(meta_rate - o.rate) > 1e-9 * meta_rate
+                ? "--rate (sequence.json says " + std::to_string(meta_rate) + " Hz)"
+                : "--rate";
+    return o.rate;
+  }
+  if (meta_rate > 0) {
+    *from = "sequence.json";
+    return meta_rate;
+  }
+  throw toonstage::Error("the sequence's frame rate is unknown: " + o.seq +
+                         " has no sequence.json (toonstage skin writes one); pass --rate HZ");
+}
+
 int run(const Options& o) {
+  std::string rate_from;
+  const double rate = sequence_rate(o, &rate_from);
   su::MeshSequenceReader seq(o.seq);
   su::TriMesh first = seq.read(0);
   // The bind mesh: the pose the cage was made for (a template's rest pose), else frame 0.
@@ -67,13 +102,14 @@ int run(const Options& o) {
   p.filter.amplitude = o.amplitude;
   p.variant = su::parse_cage_filter_variant(o.variant);
   p.regularisation = o.regularisation;
-  su::CageFilter filter(W, cage.V, o.rate, p);
+  su::CageFilter filter(W, cage.V, rate, p);
   std::printf("sequence  %s: %d frames, %d vertices; cage %d handles (%s, %d kept per vertex)\n",
               o.seq.c_str(), seq.frame_count(), first.vertex_count(), cage.vertex_count(),
               o.coords.c_str(), o.keep);
   std::printf(
-      "filter    sigma %.3g s, amplitude %.3g at %.4g Hz: lookahead %d frames; variant %s\n",
-      o.sigma, o.amplitude, o.rate, filter.lookahead_frames(), su::to_string(p.variant));
+      "filter    sigma %.3g s, amplitude %.3g at %.4g Hz (%s): lookahead %d frames; variant %s\n",
+      o.sigma, o.amplitude, rate, rate_from.c_str(), filter.lookahead_frames(),
+      su::to_string(p.variant));
   su::MeshSequenceWriter writer(o.output, "." + o.format);
   su::TriMesh out = first;
   Eigen::MatrixXd prev_V, prev_c, blend_c;
@@ -124,26 +160,45 @@ toonstage::cli::CommandRegistrar reg(
       sub.add_option("MESHSEQ", o->seq, "folder of OBJ/PLY frames with one connectivity")
           ->required()
           ->check(CLI::ExistingDirectory);
-      sub.add_option("CAGE", o->cage, "cage mesh file or `box`")->required();
+      sub.add_option("CAGE", o->cage,
+                     "cage mesh file, or `box` (= `auto` here: a box around the bind mesh; "
+                     "cage-bind's humanoid `auto` needs the skeleton, pass its cage file)")
+          ->required();
       sub.add_option("-o,--output", o->output, "output folder")->required();
       sub.add_option("--bind", o->bind,
                      "mesh the cage was made for (same connectivity; default: frame 0)");
-      sub.add_option("--sigma", o->sigma, "LoG sigma, seconds")->check(CLI::Range(0.001, 2.0));
-      sub.add_option("--amplitude", o->amplitude, "LoG amplitude")->check(CLI::Range(-10.0, 10.0));
-      sub.add_option("--variant", o->variant, "detail (v + W(c~-c), default) or paper (W c~)")
+      sub.add_option("--sigma", o->sigma, "LoG sigma, seconds")
+          ->capture_default_str()
+          ->check(CLI::Range(0.001, 2.0));
+      sub.add_option("--amplitude", o->amplitude, "LoG amplitude")
+          ->capture_default_str()
+          ->check(CLI::Range(-10.0, 10.0));
+      sub.add_option("--variant", o->variant, "detail (v + W(c~-c)) or paper (W c~)")
+          ->capture_default_str()
           ->check(CLI::IsMember({"detail", "paper"}));
-      sub.add_option("--rate", o->rate, "frame rate of the sequence, Hz")
+      sub.add_option("--rate", o->rate,
+                     "frame rate of the sequence, Hz (default: MESHSEQ/sequence.json's, as "
+                     "toonstage skin writes it; required without one)")
           ->check(CLI::Range(1.0, 1000.0));
-      sub.add_option("--coords", o->coords, "hc or mvc")->check(CLI::IsMember({"hc", "mvc"}));
+      sub.add_option("--coords", o->coords, "hc (harmonic) or mvc (mean value)")
+          ->capture_default_str()
+          ->check(CLI::IsMember({"hc", "mvc"}));
       sub.add_option("--resolution", o->resolution, "HC grid cells along the longest axis")
+          ->capture_default_str()
           ->check(CLI::Range(8, 256));
-      sub.add_option("--cache", o->cache, "HC cache folder");
-      sub.add_option("--keep", o->keep, "weights kept per vertex")->check(CLI::Range(1, 1000));
+      sub.add_option("--cache", o->cache, "HC cache folder (default: none, computed each run)");
+      sub.add_option("--keep", o->keep, "weights kept per vertex")
+          ->capture_default_str()
+          ->check(CLI::Range(1, 1000));
       sub.add_option("--regularisation", o->regularisation, "fit pull toward the previous frame")
+          ->capture_default_str()
           ->check(CLI::Range(0.0, 1.0));
       sub.add_option("--inbetween", o->inbetween, "cosine in-betweens per frame (up-sampling)")
+          ->capture_default_str()
           ->check(CLI::Range(0, 16));
-      sub.add_option("--format", o->format, "ply or obj")->check(CLI::IsMember({"ply", "obj"}));
+      sub.add_option("--format", o->format, "ply or obj")
+          ->capture_default_str()
+          ->check(CLI::IsMember({"ply", "obj"}));
       return [o] { return run(*o); };
     });
 

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <charconv>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -87,18 +88,31 @@ int run(const std::string& file, bool json) {
     j["processor"] = mo::to_string(c.processor);
     j["storage"] = c.float_storage ? "float" : "integer";
     j["point_scale"] = c.point_scale;
-    j["analog_samples_per_frame"] = c.analog_per_frame;
-    j["analog_rate"] = c.analog_rate;
+    // The header's count is over all channels; per channel it is ANALOG:RATE / POINT:RATE.
+    int channels = 0;
     if (const auto* used = c.parameter("ANALOG", "USED"); used && !used->numbers.empty()) {
-      j["analog_channels"] = static_cast<int>(used->numbers[0]);
+      channels = static_cast<int>(used->numbers[0]);
     }
+    const int per_channel = channels > 0 ? c.analog_per_frame / channels
+                            : c.rate > 0 ? static_cast<int>(std::lround(c.analog_rate / c.rate))
+                                         : 0;
+    j["analog_channels"] = channels;
+    j["analog_samples_per_channel_per_frame"] = per_channel;
+    j["analog_samples_per_frame"] = c.analog_per_frame;  // all channels together
+    j["analog_rate"] = c.analog_rate;
     j["warnings"] = c.warnings;
     if (!json) {
       std::printf("%s: C3D (%s, %s storage, POINT:SCALE %g)\n", file.c_str(),
                   mo::to_string(c.processor), c.float_storage ? "float" : "integer", c.point_scale);
       std::printf("  %d markers, %d frames at %.6g Hz from frame %lld, units %s\n", c.point_count(),
                   c.frame_count(), c.rate, static_cast<long long>(c.first_frame), c.units.c_str());
-      std::printf("  analog: %d samples per frame at %.6g Hz\n", c.analog_per_frame, c.analog_rate);
+      if (channels > 0 || c.analog_per_frame > 0) {
+        std::printf(
+            "  analog: %d channels at %.6g Hz, %d samples per channel per frame (%d in all)\n",
+            channels, c.analog_rate, per_channel, c.analog_per_frame);
+      } else {
+        std::printf("  analog: none\n");
+      }
       std::printf("  markers:");
       for (const auto& l : c.labels) std::printf(" %s", l.c_str());
       std::printf("\n");

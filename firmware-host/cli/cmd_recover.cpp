@@ -52,10 +52,7 @@ static cli::CommandRegistrar reg(
             ++failures;
             continue;
           }
-          std::printf("%s: %lld frames (%.2f s), %lld toon frames%s\n", t.c_str(),
-                      static_cast<long long>(s.value("frames", 0)), s.value("duration_s", 0.0),
-                      static_cast<long long>(s.value("toon_frames", 0)),
-                      s.value("recovered", false) ? ", recovered from an unfinished journal" : "");
+          std::printf("%s: %s\n", t.c_str(), host::describe_finalised(s).c_str());
         }
         return failures == 0 ? 0 : 1;
       };

@@ -43,6 +43,8 @@ struct Options {
   int width = 0, height = 0;
   int jpeg_quality = 90;
   double fov = 35.0;
+  // The toon-only flags the user gave (refused in colour mode, which has no toon shading).
+  std::vector<std::string> toon_flags_given;
 };
 
 // A virtual camera in front of the figure (+Z, the performer's facing), a little to its left
@@ -66,6 +68,11 @@ int run(const Options& o) {
   if (o.output.empty()) throw toonstage::Error("-o OUT.png|OUT.jpg|DIR is required");
   if (o.width < 0 || o.height < 0 || o.width > 8192 || o.height > 8192)
     throw toonstage::Error("--width/--height must be in 1..8192");
+  if (o.mode == "colour" && !o.toon_flags_given.empty()) {
+    throw toonstage::Error(o.toon_flags_given.front() +
+                           " applies to toon shading only; --mode colour renders the vertex "
+                           "colours unshaded (drop the flag or use --mode toon)");
+  }
 
   // Frames: one mesh file, or a folder of OBJ/PLY frames.
   const bool sequence = fs::is_directory(o.input);
@@ -111,6 +118,10 @@ int run(const Options& o) {
   }
 
   const fs::path out(o.output);
+  if (sequence && out.has_extension() && !fs::is_directory(out)) {
+    throw toonstage::Error("a folder of frames renders into a folder (frame_NNNNNN." + o.format +
+                           "): -o " + o.output + " names a file; give a folder name");
+  }
   const bool out_is_dir = sequence || fs::is_directory(out) || !out.has_extension();
   if (out_is_dir) fs::create_directories(out);
   tr::ToonRenderer renderer(w, h);
@@ -128,9 +139,11 @@ int run(const Options& o) {
     }
     tr::write_frame(frame, file, o.jpeg_quality);
   }
-  std::printf("rendered %d frame%s %dx%d (%s, beta %.2f, %s) to %s\n", frames,
-              frames == 1 ? "" : "s", w, h, o.mode.c_str(), o.beta, renderer.gl_renderer().c_str(),
-              o.output.c_str());
+  char shading[64] = "";
+  if (o.mode == "toon")
+    std::snprintf(shading, sizeof shading, ", beta %.2f, outline %.3g px", o.beta, o.outline);
+  std::printf("rendered %d frame%s %dx%d (%s%s, %s) to %s\n", frames, frames == 1 ? "" : "s", w, h,
+              o.mode.c_str(), shading, renderer.gl_renderer().c_str(), o.output.c_str());
   return 0;
 }
 
@@ -146,21 +159,27 @@ toonstage::cli::CommandRegistrar reg(
                      "Calibrated camera (OpenCV YAML); default: a virtual camera framing the mesh");
       sub.add_option("--background", o->background,
                      "Image to composite over (e.g. the camera's live frame)");
-      sub.add_option("--beta", o->beta, "Video colour share in [0, 1]")
-          ->capture_default_str()
-          ->check(CLI::Range(0.0, 1.0));
-      sub.add_option("--toon-map", o->toon_map, "Toon map YAML (default: blue-to-black)");
-      sub.add_option("--outline", o->outline, "Outline width in pixels (0 = none)")
-          ->capture_default_str()
-          ->check(CLI::Range(0.0, 16.0));
-      sub.add_option("--light", o->light, "Direction towards the light, camera space: x,y,z")
-          ->delimiter(',');
+      std::vector<CLI::Option*> toon_only;
+      toon_only.push_back(sub.add_option("--beta", o->beta, "toon: video colour share in [0, 1]")
+                              ->capture_default_str()
+                              ->check(CLI::Range(0.0, 1.0)));
+      toon_only.push_back(sub.add_option("--toon-map", o->toon_map,
+                                         "toon: toon map YAML (default: blue-to-black)"));
+      toon_only.push_back(
+          sub.add_option("--outline", o->outline, "toon: outline width in pixels (0 = none)")
+              ->capture_default_str()
+              ->check(CLI::Range(0.0, 16.0)));
+      toon_only.push_back(sub.add_option("--light", o->light,
+                                         "toon: direction towards the light, camera space: x,y,z "
+                                         "(default: the renderer's key light)")
+                              ->delimiter(','));
       sub.add_option("--width", o->width, "Output width (default: camera's, or 1280)");
       sub.add_option("--height", o->height, "Output height (default: camera's, or 720)");
       sub.add_option("--fov", o->fov, "Virtual camera vertical field of view, degrees")
           ->capture_default_str()
           ->check(CLI::Range(5.0, 150.0));
-      sub.add_option("--mode", o->mode, "toon or colour (photo-real)")
+      sub.add_option("--mode", o->mode,
+                     "toon, or colour: the vertex colours unshaded (the toon: flags are refused)")
           ->capture_default_str()
           ->check(CLI::IsMember({"toon", "colour"}));
       sub.add_option("--format", o->format, "Frame format for folder output")
@@ -169,9 +188,14 @@ toonstage::cli::CommandRegistrar reg(
       sub.add_option("--jpeg-quality", o->jpeg_quality, "JPEG quality")
           ->capture_default_str()
           ->check(CLI::Range(1, 100));
-      sub.add_option("-o,--output", o->output, "OUT.png, OUT.jpg, or a folder for sequences")
+      sub.add_option("-o,--output", o->output,
+                     "OUT.png or OUT.jpg for one mesh; a folder (created) for a folder of frames")
           ->required();
-      return [o] { return run(*o); };
+      return [o, toon_only] {
+        for (const CLI::Option* opt : toon_only)
+          if (opt->count() > 0) o->toon_flags_given.push_back(opt->get_name());
+        return run(*o);
+      };
     });
 
 }  // namespace

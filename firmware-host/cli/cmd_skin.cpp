@@ -4,13 +4,19 @@
 //   The clip is retargeted onto the character by joint name (rest-direction corrected, root
 //   translation scaled), optionally stretched (--stretch: the paper's §3 cartoon filter +
 //   skeletal Laplacian, whose bone stretch the skin follows), then skinned (DQS or LBS) and
-//   written as OUTDIR/frame_NNNNNN.ply (or .obj).
+//   written as OUTDIR/frame_NNNNNN.ply (or .obj), NNNNNN = the clip's frame number, with
+//   OUTDIR/sequence.json: the sequence's rate (the clip's / --every) and the frame numbers, which
+//   `toonstage cage-filter` reads.
+#include <nlohmann/json.hpp>
+
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "core/common/error.hpp"
 #include "core/motion/bvh.hpp"
@@ -61,6 +67,19 @@ int run(const Options& o) {
   ro.translation_scale = o.scale;
   su::RetargetReport rr;
   auto clip = su::retarget(source, ch.skeleton, ro, &rr);
+  // The frames to write: --start, then every --every, --frames of them (default: to the end).
+  const int total = clip.frame_count();
+  if (o.start >= total) {
+    throw toonstage::Error("--start " + std::to_string(o.start) +
+                           " is past the clip's last frame (" + std::to_string(total) +
+                           " frames, 0.." + std::to_string(total - 1) + ")");
+  }
+  std::vector<int> wanted;
+  for (long long t = o.start;
+       t < total && (o.frames < 0 || static_cast<long long>(wanted.size()) < o.frames);
+       t += o.every)
+    wanted.push_back(static_cast<int>(t));
+  const int short_by = o.frames < 0 ? 0 : o.frames - static_cast<int>(wanted.size());
   std::printf("character   %s: %d vertices, %d faces, %d joints\n", o.character.c_str(),
               ch.mesh.vertex_count(), ch.mesh.face_count(), ch.skeleton.size());
   std::printf("motion      %s: %d frames at %.4g Hz, %d joints matched by name, scale %.5g\n",
@@ -80,12 +99,10 @@ int run(const Options& o) {
   so.method = o.method == "lbs" ? su::SkinningMethod::kLinear : su::SkinningMethod::kDualQuaternion;
   so.preserve_volume = !o.no_volume;
   su::Skinner skinner(ch.skeleton, ch.mesh.V, ch.weights, so);
-  su::MeshSequenceWriter writer(o.output, "." + o.format);
+  fs::create_directories(o.output);
   su::TriMesh frame = ch.mesh;
-  const int end = o.frames < 0 ? clip.frame_count()
-                               : std::min(clip.frame_count(), o.start + o.frames * o.every);
   double skin_seconds = 0;
-  for (int t = std::max(0, o.start); t < end; t += o.every) {
+  for (const int t : wanted) {
     const auto t0 = std::chrono::steady_clock::now();
     if (o.stretch) {
       skinner.pose_from_stretched(filtered.frame(t),
@@ -96,13 +113,29 @@ int run(const Options& o) {
     skinner.skin(frame.V);
     skin_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     frame.N = su::vertex_normals(frame.V, frame.F);
-    writer.write(frame);
+    su::write_mesh(su::sequence_frame_path(o.output, t, "." + o.format), frame);
   }
-  std::printf("wrote       %d frames to %s (%s, %s)\n", writer.frames_written(), o.output.c_str(),
-              o.format.c_str(), o.method.c_str());
-  if (writer.frames_written() > 0) {
-    std::printf("skinning    %.1f us per frame\n", 1e6 * skin_seconds / writer.frames_written());
+  // Beside the frames: what they are, for cage-filter (the rate) and for people.
+  const double rate = clip.rate() / o.every;
+  nlohmann::ordered_json meta;
+  meta["rate_hz"] = rate;
+  meta["source"] = o.motion;
+  meta["source_rate_hz"] = clip.rate();
+  meta["source_frames"] = total;
+  meta["start"] = o.start;
+  meta["every"] = o.every;
+  meta["frames"] = wanted;
+  meta["format"] = o.format;
+  std::ofstream(fs::path(o.output) / "sequence.json") << meta.dump(2) << "\n";
+  const int written = static_cast<int>(wanted.size());
+  std::printf("wrote       %d frames to %s (%s, %s): source frames %d..%d every %d, %.4g Hz\n",
+              written, o.output.c_str(), o.format.c_str(), o.method.c_str(), wanted.front(),
+              wanted.back(), o.every, rate);
+  if (short_by > 0) {
+    std::printf("            %d of the %d frames asked for lie past the clip's end (frame %d)\n",
+                short_by, o.frames, total - 1);
   }
+  if (written > 0) std::printf("skinning    %.1f us per frame\n", 1e6 * skin_seconds / written);
   return 0;
 }
 
@@ -116,29 +149,44 @@ toonstage::cli::CommandRegistrar reg(
       sub.add_option("MOTION", o->motion, "BVH clip, retargeted by joint name")
           ->required()
           ->check(CLI::ExistingFile);
-      sub.add_option("-o,--output", o->output, "output folder for frame_NNNNNN.ply|obj")
+      sub.add_option("-o,--output", o->output,
+                     "output folder: frame_NNNNNN.ply|obj (NNNNNN = the clip's frame) and "
+                     "sequence.json (rate, frame numbers; read by cage-filter)")
           ->required();
       sub.add_option("--method", o->method, "dqs (dual quaternion) or lbs (linear blend)")
+          ->capture_default_str()
           ->check(CLI::IsMember({"dqs", "lbs"}));
-      sub.add_option("--format", o->format, "ply or obj")->check(CLI::IsMember({"ply", "obj"}));
+      sub.add_option("--format", o->format, "ply or obj")
+          ->capture_default_str()
+          ->check(CLI::IsMember({"ply", "obj"}));
       sub.add_flag("--stretch", o->stretch,
                    "cartoon-filter and stretch the skeleton first (paper §3)");
       sub.add_option("--sigma", o->sigma, "stretch: LoG sigma in seconds")
+          ->capture_default_str()
           ->check(CLI::Range(0.001, 2.0));
       sub.add_option("--amplitude", o->amplitude, "stretch: LoG amplitude")
+          ->capture_default_str()
           ->check(CLI::Range(-10.0, 10.0));
       sub.add_flag("--no-volume", o->no_volume, "stretched bones do not squash across");
       sub.add_option("--vertices", o->vertices, "performer: vertex budget")
+          ->capture_default_str()
           ->check(CLI::Range(800, 80000));
       sub.add_option("--scale", o->scale,
                      "BVH units -> character units (default: from the rest poses)");
-      sub.add_option("--start", o->start, "first frame")->check(CLI::NonNegativeNumber);
-      sub.add_option("--frames", o->frames, "number of frames to write (default: all)");
+      sub.add_option("--start", o->start, "first frame of the clip to write (0-based)")
+          ->capture_default_str()
+          ->check(CLI::NonNegativeNumber);
+      sub.add_option("--frames", o->frames,
+                     "number of frames to write, at least 1 (default: all to the clip's end; "
+                     "fewer when the clip ends first, and the output says so)")
+          ->check(CLI::Range(1, 1 << 30));
       sub.add_option("--write-rest", o->write_rest,
                      "also write the bind-pose mesh (for cage-filter --bind)");
       sub.add_option("--write-cage", o->write_cage,
                      "also write the fitted humanoid cage of the bind pose");
-      sub.add_option("--every", o->every, "write every Nth frame")->check(CLI::PositiveNumber);
+      sub.add_option("--every", o->every, "write every Nth frame (the sequence's rate: clip / N)")
+          ->capture_default_str()
+          ->check(CLI::Range(1, 1 << 30));
       return [o] { return run(*o); };
     });
 

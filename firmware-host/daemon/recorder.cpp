@@ -4,6 +4,7 @@
 #include <opencv2/videoio.hpp>
 
 #include <chrono>
+#include <cstdio>
 #include <cstring>
 #include <ctime>
 #include <fstream>
@@ -113,6 +114,7 @@ Status finalise_take(const std::filesystem::path& take_dir, const FinaliseOption
   std::unique_ptr<motion::BvhWriter> bvh;
   cv::VideoWriter video;
   std::uint64_t poses = 0, bad_poses = 0, toon = 0, bad_toon = 0, marker_frames = 0;
+  std::uint64_t journal_toon = 0, journal_markers = 0;  // what the journal held
   std::int64_t first_ns = 0, last_ns = 0;
   std::string problem;
   const auto bvh_part = take_dir / "take.bvh.part";
@@ -175,6 +177,7 @@ Status finalise_take(const std::filesystem::path& take_dir, const FinaliseOption
         last_ns = ns;
         ++poses;
       } else if (type == RecordType::kToon) {
+        ++journal_toon;
         if (options.video == "none") return;
         const std::string_view bytes = c.rest();
         cv::Mat img = cv::imdecode(
@@ -202,6 +205,7 @@ Status finalise_take(const std::filesystem::path& take_dir, const FinaliseOption
         }
         ++toon;
       } else if (type == RecordType::kMarkers) {
+        ++journal_markers;
         if (!c3d) return;
         std::uint32_t n = 0;
         if (!c.get(&n) || c.remaining() != std::size_t{n} * 20) return;
@@ -263,8 +267,11 @@ Status finalise_take(const std::filesystem::path& take_dir, const FinaliseOption
   s["frames"] = poses;
   s["frame_time"] = frame_time;
   s["duration_s"] = poses > 1 ? static_cast<double>(last_ns - first_ns) * 1e-9 : 0.0;
-  s["toon_frames"] = toon;
+  s["toon_frames"] = toon;  // written (none with video "none")
   s["marker_frames"] = marker_frames;
+  s["journal_toon_frames"] = journal_toon;  // held by the journal, written or not
+  s["journal_marker_frames"] = journal_markers;
+  s["video"] = options.video;
   s["bad_records"] = bad_poses + bad_toon;
   s["recovered"] = !rr.clean_end;
   s["journal"] = {{"records", rr.records},
@@ -279,10 +286,29 @@ Status finalise_take(const std::filesystem::path& take_dir, const FinaliseOption
   if (marker_frames > 0) s["files"]["markers"] = "markers.c3d";
   if (Status st = write_text_file(take_dir / "take.json", s.dump(2) + "\n"); !st) return st;
   std::filesystem::remove(journal, ec);
-  logger->info("take {}: {} frames, {} toon frames{}", s["take"].get<std::string>(), poses, toon,
-               rr.clean_end ? "" : " (recovered from an unfinished journal)");
+  logger->info("take {}: {}", s["take"].get<std::string>(), describe_finalised(s));
   if (summary) *summary = std::move(s);
   return Status::ok();
+}
+
+std::string describe_finalised(const nlohmann::json& s) {
+  const auto n = [&](const char* key) { return std::to_string(s.value(key, std::uint64_t{0})); };
+  char duration[32];
+  std::snprintf(duration, sizeof duration, "%.2f", s.value("duration_s", 0.0));
+  std::string out = n("frames") + " frames (" + duration +
+                    " s); toon frames: " + n("journal_toon_frames") + " in the journal, " +
+                    n("toon_frames") + " written";
+  const std::string video = s.value("video", std::string());
+  if (video == "none") {
+    out += " (video none)";
+  } else if (s.contains("files") && s["files"].contains("video")) {
+    out += " to " + s["files"]["video"].get<std::string>();
+  }
+  out += "; marker frames: " + n("journal_marker_frames") + " in the journal, " +
+         n("marker_frames") + " written";
+  if (s.contains("files") && s["files"].contains("markers")) out += " to markers.c3d";
+  if (s.value("recovered", false)) out += "; recovered from an unfinished journal";
+  return out;
 }
 
 Recorder::Recorder(RecorderOptions options) : options_(std::move(options)) {}

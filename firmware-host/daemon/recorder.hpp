@@ -54,6 +54,10 @@ struct FinaliseOptions {
 // are written. `summary` gets what take.json says. Throws nothing: errors are a Status.
 Status finalise_take(const std::filesystem::path& take_dir, const FinaliseOptions& options,
                      nlohmann::json* summary);
+// One line of what a finalised take holds: frames and duration, then the toon and marker
+// frames the journal held and how many of each were written (and where), e.g.
+// "75 frames (0.62 s); toon frames: 75 in the journal, 0 written (video none); ...".
+std::string describe_finalised(const nlohmann::json& summary);
 
 struct RecorderOptions {
   std::filesystem::path directory;

@@ -3,6 +3,8 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include <cstdlib>
+#include <fstream>
+#include <iterator>
 #include <string>
 
 #include "core/appearance/camera.hpp"
@@ -18,7 +20,55 @@ int run(const std::string& args) {
   const std::string cmd = std::string(TOONSTAGE_CLI) + " " + args + " > /dev/null 2>&1";
   return std::system(cmd.c_str());
 }
+// The command's exit code; its stdout and stderr in `*output`.
+int run_capture(const std::string& args, const std::filesystem::path& log, std::string* output) {
+  const std::string cmd = std::string(TOONSTAGE_CLI) + " " + args + " > " + log.string() + " 2>&1";
+  const int rc = std::system(cmd.c_str());
+  std::ifstream in(log);
+  output->assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  return rc;
+}
 }  // namespace
+
+// --mode colour has no toon shading: the toon flags are refused by name, not silently dropped
+// (it used to print "beta 0.90" for a frame that had no beta in it).
+TEST(CliRender, ColourModeRefusesTheToonFlags) {
+  toonstage::test::TempDir dir;
+  toonstage::surface::write_ply(dir.path() / "ball.ply",
+                                toonstage::test::uv_sphere(0.5, {0, 1, 0}, 16, 32));
+  const std::string base = "render " + (dir.path() / "ball.ply").string() +
+                           " --mode colour --width 160 --height 120 -o " +
+                           (dir.path() / "c.png").string();
+  std::string out;
+  for (const std::string flag :
+       {"--beta 0.9", "--outline 2", "--light 0,1,0", "--toon-map x.yaml"}) {
+    EXPECT_NE(run_capture(base + " " + flag, dir.path() / "log", &out), 0) << flag;
+    EXPECT_NE(out.find(flag.substr(0, flag.find(' ')) + " applies to toon shading only"),
+              std::string::npos)
+        << out;
+  }
+  ASSERT_EQ(run_capture(base, dir.path() / "log", &out), 0) << out;
+  EXPECT_EQ(out.find("beta"), std::string::npos) << out;
+  EXPECT_TRUE(std::filesystem::exists(dir.path() / "c.png"));
+}
+
+// A folder of frames renders into a folder; "-o seq.png" used to create a directory of that name.
+TEST(CliRender, AFolderOfFramesNeedsAFolderOutput) {
+  toonstage::test::TempDir dir;
+  std::filesystem::create_directories(dir.path() / "seq");
+  const auto ball = toonstage::test::uv_sphere(0.5, {0, 1, 0}, 8, 16);
+  toonstage::surface::write_ply(dir.path() / "seq" / "frame_000000.ply", ball);
+  toonstage::surface::write_ply(dir.path() / "seq" / "frame_000001.ply", ball);
+  std::string out;
+  const std::string base =
+      "render " + (dir.path() / "seq").string() + " --width 64 --height 64 -o ";
+  EXPECT_NE(run_capture(base + (dir.path() / "seq.png").string(), dir.path() / "log", &out), 0);
+  EXPECT_NE(out.find("names a file"), std::string::npos) << out;
+  EXPECT_FALSE(std::filesystem::exists(dir.path() / "seq.png"));
+  ASSERT_EQ(run_capture(base + (dir.path() / "frames").string(), dir.path() / "log", &out), 0)
+      << out;
+  EXPECT_TRUE(std::filesystem::exists(dir.path() / "frames" / "frame_000001.png"));
+}
 
 TEST(CliRender, WritesAToonFrameOfAMesh) {
   toonstage::test::TempDir dir;

@@ -170,3 +170,39 @@ TEST(Recorder, UnfinishedJournalIsRecovered) {
   EXPECT_EQ(motion::read_bvh(take / "take.bvh").frame_count(), 24);
   EXPECT_EQ(finalise_take(take, {}, &summary).code(), Status::Code::kNotFound);
 }
+
+// `toonstage recover --video none` said "0 toon frames" of a journal that held 75: the summary
+// says what the journal held and what was written.
+TEST(Recorder, FinaliseReportsWhatTheJournalHeldAndWhatWasWritten) {
+  test::TempDir dir;
+  const TakeSetup ts = setup();
+  const int ch = ts.skeleton.channel_count();
+  const auto take = dir.path() / "t";
+  {
+    RecorderOptions o;
+    o.directory = dir.path();
+    Recorder rec(o);
+    ASSERT_TRUE(rec.start("t", ts, nullptr));
+    for (std::uint64_t i = 0; i < 75; ++i) {
+      rec.submit(pose(i, ch));
+      rec.submit(toon(i));
+    }
+    for (int i = 0; i < 400 && rec.status()["toon_frames"].get<int>() < 75; ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    std::filesystem::copy_file(take / kJournalFile, dir.path() / "snapshot.tsj");
+    ASSERT_TRUE(rec.stop(nullptr));
+  }
+  std::filesystem::remove_all(take);
+  std::filesystem::create_directories(take);
+  std::filesystem::copy_file(dir.path() / "snapshot.tsj", take / kJournalFile);
+  FinaliseOptions none;
+  none.video = "none";
+  nlohmann::json summary;
+  ASSERT_TRUE(finalise_take(take, none, &summary)) << summary.dump();
+  EXPECT_EQ(summary["toon_frames"], 0);
+  EXPECT_EQ(summary["journal_toon_frames"], 75);
+  const std::string line = describe_finalised(summary);
+  EXPECT_NE(line.find("toon frames: 75 in the journal, 0 written (video none)"), std::string::npos)
+      << line;
+  EXPECT_NE(line.find("75 frames"), std::string::npos) << line;
+}
