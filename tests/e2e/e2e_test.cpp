@@ -421,9 +421,10 @@ TEST(E2E, LiveParametersChangeWithoutRestartFromApiAndSighup) {
   ASSERT_TRUE(d.wait_poses(before + 60));
   // Live mode: the lookahead drops to at most 2 frames at a frame boundary, poses keep flowing.
   EXPECT_LE(d.get_json("/api/status")["lookahead_ms"].get<double>(), 2 * 1000.0 / 120 + 0.01);
-  // SIGHUP re-reads the file's live keys.
+  // SIGHUP re-reads the file's live keys; a changed key that needs a restart is named in a
+  // warning (it keeps its running value).
   std::string cfg = slurp(d.dir() / "stage.yaml");
-  cfg += "filter: {sigma_s: 0.08}\n";
+  cfg += "filter: {sigma_s: 0.08}\nsurface: {cage_resolution: 16}\n";
   std::ofstream(d.dir() / "stage.yaml") << cfg;
   d.child().signal(SIGHUP);
   double sigma = 0;
@@ -432,6 +433,12 @@ TEST(E2E, LiveParametersChangeWithoutRestartFromApiAndSighup) {
     sigma = d.get_json("/api/params")["params"]["filter.sigma_s"].get<double>();
   }
   EXPECT_DOUBLE_EQ(sigma, 0.08);
+  for (int i = 0; i < 100 && d.child().log().find("need a restart") == std::string::npos; ++i)
+    std::this_thread::sleep_for(20ms);
+  EXPECT_NE(d.child().log().find("SIGHUP: changed but not applied, need a restart: "
+                                 "surface.cage_resolution\n"),
+            std::string::npos)
+      << d.child().log();
   const auto s = d.get_json("/api/status");
   EXPECT_EQ(s["state"], "running");
   if (timing_checked()) {
