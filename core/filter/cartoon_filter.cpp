@@ -1,6 +1,7 @@
 #include "core/filter/cartoon_filter.hpp"
 
 #include <Eigen/Cholesky>
+#include <Eigen/LU>
 
 #include <algorithm>
 #include <cmath>
@@ -12,6 +13,10 @@ namespace toonstage::filter {
 
 const char* to_string(FilterMode mode) {
   return mode == FilterMode::kLive ? "live" : "review";
+}
+
+const char* to_string(LivePredictor predictor) {
+  return predictor == LivePredictor::kOptimalFir ? "optimal_fir" : "polynomial";
 }
 
 void validate(const CartoonFilterParams& p, double rate_hz) {
@@ -33,6 +38,21 @@ void validate(const CartoonFilterParams& p, double rate_hz) {
     bad("live_fit_frames must be 0 (auto) or in [2, 1000]");
   }
   if (p.live_fit_degree < 1 || p.live_fit_degree > 2) bad("live_fit_degree must be 1 or 2");
+  if (p.live_predictor != LivePredictor::kPolynomial &&
+      p.live_predictor != LivePredictor::kOptimalFir) {
+    bad("live_predictor unknown");
+  }
+  if (p.live_model_order < 1 || p.live_model_order > 3) bad("live_model_order must be 1, 2 or 3");
+  if (!std::isfinite(p.live_model_timescale_s) || p.live_model_timescale_s <= 0.0 ||
+      p.live_model_timescale_s > 100.0) {
+    bad("live_model_timescale_s must be in (0, 100]");
+  }
+  if (!std::isfinite(p.live_model_noise) || p.live_model_noise < 0.0 || p.live_model_noise > 1e6) {
+    bad("live_model_noise must be in [0, 1e6]");
+  }
+  if (p.live_history_frames != 0 && (p.live_history_frames < 2 || p.live_history_frames > 1000)) {
+    bad("live_history_frames must be 0 (auto) or in [2, 1000]");
+  }
 }
 
 int kernel_radius(const CartoonFilterParams& p, double rate_hz) {
@@ -44,6 +64,14 @@ int live_fit_frames(const CartoonFilterParams& p, double rate_hz) {
   validate(p, rate_hz);
   if (p.live_fit_frames > 0) return p.live_fit_frames;
   return std::clamp(static_cast<int>(std::lround(p.sigma_s * rate_hz)), 3, 1000);
+}
+
+int live_history_frames(const CartoonFilterParams& p, double rate_hz) {
+  if (p.live_history_frames > 0) {
+    validate(p, rate_hz);
+    return p.live_history_frames;
+  }
+  return std::max(2, kernel_radius(p, rate_hz));
 }
 
 int lookahead_frames(const CartoonFilterParams& p, double rate_hz) {
@@ -120,11 +148,68 @@ FoldedKernel fold_live_kernel(const std::vector<double>& kernel, int radius, int
   return f;
 }
 
+// Covariance of the kOptimalFir motion model at lag tau (seconds), unit variance.
+double model_covariance(int order, double timescale_s, double tau) {
+  const double r = std::abs(tau) / timescale_s;
+  switch (order) {
+    case 1: {
+      const double a = std::sqrt(3.0) * r;
+      return (1.0 + a) * std::exp(-a);
+    }
+    case 2: {
+      const double a = std::sqrt(5.0) * r;
+      return (1.0 + a + a * a / 3.0) * std::exp(-a);
+    }
+    default: return std::exp(-0.5 * r * r);
+  }
+}
+
+// The FIR w on offsets −hist..avail minimising the expected squared difference to the centred
+// kernel's output, E[(Σ_o (k[o] − w[o])·f(t+o))²], for f = model process + white noise, subject
+// to Σ(k − w) = 0 and Σ o·(k − w) = 0 (constants and ramps reproduced exactly, as in review
+// mode). A quadratic program with two equality constraints: one KKT solve.
+FoldedKernel optimal_fir(const std::vector<double>& kernel, int radius, int avail, int hist,
+                         double rate_hz, const CartoonFilterParams& p) {
+  const int lo = std::min(-hist, -radius);
+  const int n = radius - lo + 1;
+  Eigen::MatrixXd cov(n, n);
+  for (int i = 0; i < n; ++i) {
+    for (int j = 0; j < n; ++j) {
+      cov(i, j) = model_covariance(p.live_model_order, p.live_model_timescale_s,
+                                   static_cast<double>(i - j) / rate_hz);
+    }
+    cov(i, i) += p.live_model_noise + 1e-12;
+  }
+  Eigen::VectorXd k = Eigen::VectorXd::Zero(n);
+  for (int o = -radius; o <= radius; ++o) k[o - lo] = kernel[static_cast<std::size_t>(o + radius)];
+  const int nw = hist + avail + 1;
+  const int first = -hist - lo;
+  Eigen::MatrixXd kkt = Eigen::MatrixXd::Zero(nw + 2, nw + 2);
+  Eigen::VectorXd rhs = Eigen::VectorXd::Zero(nw + 2);
+  kkt.topLeftCorner(nw, nw) = cov.block(first, first, nw, nw);
+  rhs.head(nw) = cov.middleRows(first, nw) * k;
+  for (int r = 0; r < nw; ++r) {
+    const double o = static_cast<double>(r - hist);
+    kkt(nw, r) = kkt(r, nw) = 1.0;
+    kkt(nw + 1, r) = kkt(r, nw + 1) = o;
+  }
+  for (int i = 0; i < n; ++i) {
+    rhs[nw] += k[i];
+    rhs[nw + 1] += static_cast<double>(i + lo) * k[i];
+  }
+  const Eigen::VectorXd x = kkt.fullPivLu().solve(rhs);
+  FoldedKernel f;
+  f.omin = -hist;
+  f.w.assign(x.data(), x.data() + nw);
+  return f;
+}
+
 // Scratch kept across frames (no allocation per frame once sized).
 struct Work {
   std::vector<double> scratch;
   std::vector<const double*> rows;
   FoldedKernel folded;
+  std::vector<FoldedKernel> fir;  // kOptimalFir, one per available lookahead 0..look
   bool live_fold = false;
 };
 
@@ -133,12 +218,13 @@ struct Work {
 template <class RowFn>
 class FrameFilter {
  public:
-  FrameFilter(int channels, int radius, int look, const CartoonFilterParams& p,
+  FrameFilter(int channels, int radius, int look, const CartoonFilterParams& p, double rate_hz,
               const std::vector<double>& kernel, Work& work)
       : c_(channels),
         radius_(radius),
         look_(look),
         mode_(p.mode),
+        fir_mode_(p.mode == FilterMode::kLive && p.live_predictor == LivePredictor::kOptimalFir),
         fit_(p.live_fit_frames),
         degree_(p.live_fit_degree),
         kernel_(kernel),
@@ -147,6 +233,13 @@ class FrameFilter {
         rows_(work.rows) {
     if (mode_ == FilterMode::kLive && !work_.live_fold) {
       work_.folded = fold_live_kernel(kernel_, radius_, look_, fit_, degree_);
+      work_.fir.clear();
+      if (fir_mode_) {
+        const int hist = live_history_frames(p, rate_hz);
+        for (int a = 0; a <= look_; ++a) {
+          work_.fir.push_back(optimal_fir(kernel_, radius_, a, hist, rate_hz, p));
+        }
+      }
       work_.live_fold = true;
     }
   }
@@ -154,6 +247,30 @@ class FrameFilter {
   void run(std::int64_t t, std::int64_t known_end, const RowFn& row, double* out) {
     const std::size_t taps = static_cast<std::size_t>(2 * radius_ + 1);
     const auto cs = static_cast<std::size_t>(c_);
+    if (fir_mode_) {
+      // The optimal FIR for the lookahead actually available (less than look_ only at the
+      // stream's end); before frame 0 the samples are the point reflection.
+      const FoldedKernel& f = work_.fir[static_cast<std::size_t>(known_end - t)];
+      for (int c = 0; c < c_; ++c) out[c] = 0.0;
+      if (t + f.omin >= 0) {
+        for (std::size_t k = 0; k < f.w.size(); ++k) {
+          const double w = f.w[k];
+          const double* r = row(t + f.omin + static_cast<std::int64_t>(k));
+          for (int c = 0; c < c_; ++c) out[c] += w * r[c];
+        }
+      } else {
+        scratch_.resize((taps + 3) * cs);
+        have_fit_ = false;
+        for (std::size_t k = 0; k < f.w.size(); ++k) {
+          const double w = f.w[k];
+          const std::int64_t i = t + f.omin + static_cast<std::int64_t>(k);
+          for (int c = 0; c < c_; ++c) out[c] += w * ext(i, c, known_end, row);
+        }
+      }
+      const double* centre = row(t);
+      for (int c = 0; c < c_; ++c) out[c] = centre[c] - out[c];
+      return;
+    }
     if (mode_ == FilterMode::kLive && known_end == t + look_ && t + work_.folded.omin >= 0) {
       // Steady state: the folded causal FIR (same values as predicting then convolving).
       const FoldedKernel& f = work_.folded;
@@ -244,6 +361,7 @@ class FrameFilter {
   int radius_;
   int look_;
   FilterMode mode_;
+  bool fir_mode_;
   int fit_;
   int degree_;
   const std::vector<double>& kernel_;
@@ -254,6 +372,19 @@ class FrameFilter {
 };
 
 }  // namespace
+
+std::vector<double> live_optimal_fir(const CartoonFilterParams& params, double rate_hz,
+                                     int available) {
+  const int radius = kernel_radius(params, rate_hz);
+  if (available < 0 || available > lookahead_frames(params, rate_hz) ||
+      params.mode != FilterMode::kLive) {
+    throw std::invalid_argument(
+        "live_optimal_fir: needs live mode and 0 <= available <= lookahead");
+  }
+  return optimal_fir(log_kernel(params, rate_hz), radius, available,
+                     live_history_frames(params, rate_hz), rate_hz, params)
+      .w;
+}
 
 Eigen::MatrixXd cartoon_filter(const Eigen::MatrixXd& samples, double rate_hz,
                                const CartoonFilterParams& params) {
@@ -270,7 +401,7 @@ Eigen::MatrixXd cartoon_filter(const Eigen::MatrixXd& samples, double rate_hz,
   Work work;
   CartoonFilterParams resolved = params;
   resolved.live_fit_frames = live_fit_frames(params, rate_hz);
-  FrameFilter<decltype(row)> f(channels, radius, look, resolved, kernel, work);
+  FrameFilter<decltype(row)> f(channels, radius, look, resolved, rate_hz, kernel, work);
   for (std::int64_t t = 0; t < frames; ++t) {
     const std::int64_t known_end = std::min<std::int64_t>(t + look, frames - 1);
     f.run(t, known_end, row, out.data() + t * channels);
@@ -292,7 +423,9 @@ void StreamingCartoonFilter::configure() {
   work_ = std::make_shared<Work>();
   resolved_ = params_;
   resolved_.live_fit_frames = filter::live_fit_frames(params_, rate_hz_);
-  const std::int64_t needed = 2 * radius_ + resolved_.live_fit_frames + 4;
+  const std::int64_t needed =
+      std::max(2 * radius_, filter::live_history_frames(params_, rate_hz_) + lookahead_) +
+      resolved_.live_fit_frames + 4;
   if (needed > capacity_) {
     // Grow the ring, keeping the frames it holds.
     std::vector<double> grown(static_cast<std::size_t>(needed * channels_));
@@ -314,7 +447,7 @@ const double* StreamingCartoonFilter::row(std::int64_t i) const {
 void StreamingCartoonFilter::emit(std::int64_t t, std::int64_t known_end, bool,
                                   std::span<double> out) {
   auto rowfn = [this](std::int64_t i) { return row(i); };
-  FrameFilter<decltype(rowfn)> f(channels_, radius_, lookahead_, resolved_, kernel_,
+  FrameFilter<decltype(rowfn)> f(channels_, radius_, lookahead_, resolved_, rate_hz_, kernel_,
                                  *static_cast<Work*>(work_.get()));
   f.run(t, known_end, rowfn, out.data());
 }

@@ -38,6 +38,14 @@ enum class FilterMode { kReview, kLive };
 
 const char* to_string(FilterMode mode);  // "review", "live"
 
+// How live mode stands in for the future the centred kernel needs (see the comment above).
+enum class LivePredictor {
+  kPolynomial,  // least-squares polynomial through the recent samples, then the centred kernel
+  kOptimalFir,  // the causal+lookahead FIR closest to the centred kernel under a motion model
+};
+
+const char* to_string(LivePredictor predictor);  // "polynomial", "optimal_fir"
+
 struct CartoonFilterParams {
   double sigma_s = 0.05;        // Gaussian σ in seconds, > 0
   double amplitude = 1.0;       // A, dimensionless (0 = identity); negative inverts the effect
@@ -49,6 +57,15 @@ struct CartoonFilterParams {
   // (docs/performance.md, "Filter modes").
   int live_fit_frames = 0;
   int live_fit_degree = 1;
+  LivePredictor live_predictor = LivePredictor::kPolynomial;
+  // kOptimalFir only: the motion model (Matérn covariance of smoothness `live_model_order`
+  // + 1/2, i.e. 1 = Matérn 3/2, 2 = Matérn 5/2, 3 = squared exponential; time scale in seconds),
+  // white measurement noise as a fraction of the signal's variance, and how many past frames the
+  // FIR reaches back (0 = the kernel radius L).
+  int live_model_order = 2;
+  double live_model_timescale_s = 0.2;
+  double live_model_noise = 1e-3;
+  int live_history_frames = 0;
 };
 
 // Throws std::invalid_argument naming the bad field (also for a non-positive rate).
@@ -58,6 +75,13 @@ void validate(const CartoonFilterParams& params, double rate_hz);
 int kernel_radius(const CartoonFilterParams& params, double rate_hz);
 // Samples of the live predictive fit (resolves live_fit_frames = 0).
 int live_fit_frames(const CartoonFilterParams& params, double rate_hz);
+// Past frames of the kOptimalFir kernel (resolves live_history_frames = 0).
+int live_history_frames(const CartoonFilterParams& params, double rate_hz);
+
+// The kOptimalFir taps w[−H..a] for `available` = a frames of lookahead (0..2): live output is
+// f(t) − Σ w[o]·f(t+o). Exposed for tests and the docs' figures.
+std::vector<double> live_optimal_fir(const CartoonFilterParams& params, double rate_hz,
+                                     int available);
 // Frames of future input needed before a frame is emitted (L in review, ≤ 2 in live mode).
 int lookahead_frames(const CartoonFilterParams& params, double rate_hz);
 

@@ -1,12 +1,20 @@
 // Live vs review cartoon filter on the real clips of ../shared/data: per clip, the RMS joint (or
 // marker) position difference between live and review output, relative to the review mode's own
 // exaggeration (RMS of review − original), and the delay each mode adds. Prints a Markdown table
-// (docs/performance.md, "Filter modes").
-// Run: build-*/tests/bench/skeletal/toonstage_filter_modes [DATA_DIR]   (default ../shared/data)
+// (docs/performance.md, "Filter modes"), one column per live predictor.
+//
+// --select also prints the parameter grid of the kOptimalFir motion model evaluated on the
+// training clips only (kTraining below: one BVH and two C3D takes, three sources, 50–120 Hz) and
+// the point with the lowest mean ratio there; the library's defaults are that point. The table
+// reports every clip, the held-out ones marked.
+// Run: build-*/tests/bench/skeletal/toonstage_filter_modes [DATA_DIR] [--select]
+//      (default ../shared/data)
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -20,15 +28,22 @@ namespace fs = std::filesystem;
 
 namespace {
 
-struct Row {
-  std::string clip;
-  double rate;
-  double exaggeration;  // RMS(review − original)
-  double error;         // RMS(live − review)
-};
+// Parameter selection uses these clips only (chosen before any kOptimalFir figure was seen).
+// The six Eb015* files are one take processed six ways (identical figures): all count as
+// training, and once.
+const char* const kTraining[] = {"cmu_02_04_jump.bvh", "Vicon.c3d", "Eb015pi.c3d"};
 
-double rms(const std::vector<Eigen::MatrixX3d>& a, const std::vector<Eigen::MatrixX3d>& b,
-           int skip) {
+bool is_training(const std::string& file) {
+  if (file.rfind("Eb015", 0) == 0) return true;
+  for (const char* t : kTraining) {
+    if (file == t) return true;
+  }
+  return false;
+}
+
+using Frames = std::vector<Eigen::MatrixX3d>;
+
+double rms(const Frames& a, const Frames& b, int skip) {
   double s = 0.0;
   std::size_t n = 0;
   for (std::size_t t = static_cast<std::size_t>(skip);
@@ -39,60 +54,107 @@ double rms(const std::vector<Eigen::MatrixX3d>& a, const std::vector<Eigen::Matr
   return n ? std::sqrt(s / static_cast<double>(n)) : 0.0;
 }
 
-std::vector<Eigen::MatrixX3d> fk(const motion::MotionClip& c) {
-  std::vector<Eigen::MatrixX3d> out;
+Frames fk(const motion::MotionClip& c) {
+  Frames out;
   for (int t = 0; t < c.frame_count(); ++t)
     out.push_back(motion::joint_positions(c.skeleton, c.frame(t)));
   return out;
 }
 
-Row bvh_row(const fs::path& f, const filter::CartoonFilterParams& review,
-            const filter::CartoonFilterParams& live) {
-  const motion::MotionClip clip = motion::read_bvh(f);
-  const auto o = fk(clip);
-  const auto r = fk(filter::filter_motion(clip, review));
-  const auto l = fk(filter::filter_motion(clip, live));
-  // Skip the review kernel's radius at both ends: the clip boundaries are not live behaviour.
-  const int skip = filter::kernel_radius(review, clip.rate());
-  return {f.filename().string(), clip.rate(), rms(r, o, skip), rms(l, r, skip)};
+Frames split(const Eigen::MatrixXd& m) {
+  Frames out;
+  const int markers = static_cast<int>(m.cols() / 3);
+  for (int t = 0; t < m.rows(); ++t) {
+    Eigen::MatrixX3d p(markers, 3);
+    for (int k = 0; k < markers; ++k) p.row(k) = m.block<1, 3>(t, 3 * k);
+    out.push_back(p);
+  }
+  return out;
 }
 
-Row c3d_row(const fs::path& f, const filter::CartoonFilterParams& review,
-            const filter::CartoonFilterParams& live) {
-  const motion::C3dFile c = motion::read_c3d(f);
-  // Markers valid in every frame (gaps are a solver question, not a filter one).
-  std::vector<int> keep;
-  for (int m = 0; m < c.point_count(); ++m) {
-    if (c.valid.col(m).minCoeff() > 0) keep.push_back(m);
+// One clip, loaded once, with its review output.
+struct Clip {
+  std::string file;
+  std::string label;
+  double rate = 0.0;
+  bool bvh = false;
+  motion::MotionClip motion;
+  Eigen::MatrixXd traj;  // C3D: markers valid in every frame, frames × 3·markers
+  Frames review;
+  int skip = 0;
+  double exaggeration = 0.0;  // RMS(review − original)
+
+  Frames run(const filter::CartoonFilterParams& p) const {
+    return bvh ? fk(filter::filter_motion(motion, p))
+               : split(filter::cartoon_filter(traj, rate, p));
   }
-  Eigen::MatrixXd traj(c.frame_count(), 3 * static_cast<int>(keep.size()));
-  for (int t = 0; t < c.frame_count(); ++t) {
-    for (std::size_t k = 0; k < keep.size(); ++k) {
-      traj.block<1, 3>(t, 3 * static_cast<int>(k)) = c.point(t, keep[k]).transpose();
-    }
+  double ratio(const filter::CartoonFilterParams& live) const {
+    return exaggeration > 0 ? rms(run(live), review, skip) / exaggeration : 0.0;
   }
-  const Eigen::MatrixXd rv = filter::cartoon_filter(traj, c.rate, review);
-  const Eigen::MatrixXd lv = filter::cartoon_filter(traj, c.rate, live);
-  auto split = [&](const Eigen::MatrixXd& m) {
-    std::vector<Eigen::MatrixX3d> out;
-    for (int t = 0; t < m.rows(); ++t) {
-      Eigen::MatrixX3d p(static_cast<int>(keep.size()), 3);
-      for (std::size_t k = 0; k < keep.size(); ++k)
-        p.row(static_cast<int>(k)) = m.block<1, 3>(t, 3 * static_cast<int>(k));
-      out.push_back(p);
+};
+
+bool load(const fs::path& f, const filter::CartoonFilterParams& review, Clip& c) {
+  const std::string ext = f.extension().string();
+  c.file = f.filename().string();
+  Frames orig;
+  if (ext == ".bvh") {
+    c.bvh = true;
+    c.motion = motion::read_bvh(f);
+    c.rate = c.motion.rate();
+    if (c.motion.frame_count() < 4 * filter::kernel_radius(review, c.rate)) return false;
+    c.label = c.file;
+    orig = fk(c.motion);
+  } else if (ext == ".c3d") {
+    const motion::C3dFile d = motion::read_c3d(f);
+    // Markers valid in every frame (gaps are a solver question, not a filter one).
+    std::vector<int> keep;
+    for (int m = 0; m < d.point_count(); ++m) {
+      if (d.valid.col(m).minCoeff() > 0) keep.push_back(m);
     }
-    return out;
-  };
-  const int skip = filter::kernel_radius(review, c.rate);
-  const auto o = split(traj), r = split(rv), l = split(lv);
-  return {f.filename().string() + " (" + std::to_string(keep.size()) + " markers)", c.rate,
-          rms(r, o, skip), rms(l, r, skip)};
+    c.rate = d.rate;
+    c.traj.resize(d.frame_count(), 3 * static_cast<int>(keep.size()));
+    for (int t = 0; t < d.frame_count(); ++t) {
+      for (std::size_t k = 0; k < keep.size(); ++k) {
+        c.traj.block<1, 3>(t, 3 * static_cast<int>(k)) = d.point(t, keep[k]).transpose();
+      }
+    }
+    c.label = c.file + " (" + std::to_string(keep.size()) + " markers)";
+    orig = split(c.traj);
+  } else {
+    return false;
+  }
+  // Skip the review kernel's radius at both ends: the clip boundaries are not live behaviour.
+  c.skip = filter::kernel_radius(review, c.rate);
+  c.review = c.run(review);
+  c.exaggeration = rms(c.review, orig, c.skip);
+  if (!is_training(c.file)) c.label += " †";
+  return true;
 }
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+struct Variant {
+  std::string name;
+  std::function<void(filter::CartoonFilterParams&, double rate)> set;
+};
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  const fs::path data = argc > 1 ? fs::path(argv[1]) : fs::path("../shared/data");
+  fs::path data = "../shared/data";
+  bool select = false;
+  for (int i = 1; i < argc; ++i) {
+    if (std::strcmp(argv[i], "--select") == 0) {
+      select = true;
+    } else {
+      data = argv[i];
+    }
+  }
   if (!fs::exists(data)) {
     std::fprintf(stderr, "no data folder at %s\n", data.c_str());
     return 2;
@@ -100,57 +162,123 @@ int main(int argc, char** argv) {
   filter::CartoonFilterParams review;
   review.sigma_s = 0.05;
   review.amplitude = 1.0;
-  struct Variant {
-    const char* name;
-    int degree;
-    double fit_sigmas;  // fit window, in σ
-  };
-  const Variant variants[] = {{"line, 1σ (default)", 1, 1.0},
-                              {"parabola, 1σ", 2, 1.0},
-                              {"parabola, 1.5σ", 2, 1.5},
-                              {"parabola, 2σ", 2, 2.0}};
-  std::printf("sigma %.3f s, A %.2f, support ±%.0f sigma; live lookahead 2 frames\n\n",
-              review.sigma_s, review.amplitude, review.support_sigmas);
-  std::printf("| clip | rate Hz | review delay ms | live delay ms | exaggeration (RMS) |");
-  for (const auto& v : variants) std::printf(" live error / exaggeration, %s |", v.name);
-  std::printf("\n|---|---|---|---|---|");
-  for (std::size_t i = 0; i < std::size(variants); ++i) std::printf("---|");
-  std::printf("\n");
+  filter::CartoonFilterParams live_base = review;
+  live_base.mode = filter::FilterMode::kLive;
+
   std::vector<fs::path> files;
   for (const char* sub : {"bvh", "c3d", "c3d-org"}) {
     if (!fs::exists(data / sub)) continue;
     for (const auto& e : fs::directory_iterator(data / sub)) files.push_back(e.path());
   }
   std::sort(files.begin(), files.end());
+  std::vector<Clip> clips;
   for (const auto& f : files) {
-    const std::string ext = f.extension().string();
-    std::vector<Row> rows;
-    for (const auto& v : variants) {
-      filter::CartoonFilterParams live = review;
-      live.mode = filter::FilterMode::kLive;
-      live.live_fit_degree = v.degree;
-      if (ext == ".bvh") {
-        const motion::MotionClip probe = motion::read_bvh(f);
-        live.live_fit_frames = std::max(
-            3, static_cast<int>(std::lround(v.fit_sigmas * review.sigma_s * probe.rate())));
-        if (probe.frame_count() < 4 * filter::kernel_radius(review, probe.rate())) break;
-        rows.push_back(bvh_row(f, review, live));
-      } else if (ext == ".c3d") {
-        const double rate = motion::read_c3d(f, {.read_points = false}).rate;
-        live.live_fit_frames =
-            std::max(3, static_cast<int>(std::lround(v.fit_sigmas * review.sigma_s * rate)));
-        rows.push_back(c3d_row(f, review, live));
+    Clip c;
+    if (load(f, review, c)) clips.push_back(std::move(c));
+  }
+
+  auto polynomial = [](int degree, double fit_sigmas) {
+    return [=](filter::CartoonFilterParams& p, double rate) {
+      p.live_predictor = filter::LivePredictor::kPolynomial;
+      p.live_fit_degree = degree;
+      p.live_fit_frames = std::max(3, static_cast<int>(std::lround(fit_sigmas * p.sigma_s * rate)));
+    };
+  };
+
+  if (select) {
+    std::printf("kOptimalFir grid on the training clips:");
+    for (const char* t : kTraining) std::printf(" %s", t);
+    std::printf("\n\n| order | timescale s | noise | history | mean ratio |");
+    for (const char* t : kTraining) std::printf(" %s |", t);
+    std::printf("\n|---|---|---|---|---|");
+    for (std::size_t i = 0; i < std::size(kTraining); ++i) std::printf("---|");
+    std::printf("\n");
+    double best = 1e300;
+    filter::CartoonFilterParams best_p = live_base;
+    for (int order : {1, 2, 3}) {
+      for (double scale : {0.05, 0.1, 0.15, 0.2, 0.3, 0.5, 1.0}) {
+        for (double noise : {1e-4, 1e-3, 1e-2, 1e-1}) {
+          for (double hist_sigmas : {3.0, 6.0}) {
+            filter::CartoonFilterParams p = live_base;
+            p.live_predictor = filter::LivePredictor::kOptimalFir;
+            p.live_model_order = order;
+            p.live_model_timescale_s = scale;
+            p.live_model_noise = noise;
+            double sum = 0.0;
+            std::vector<double> ratios;
+            for (const Clip& c : clips) {
+              if (!is_training(c.file) ||
+                  (c.file.rfind("Eb015", 0) == 0 && c.file != "Eb015pi.c3d")) {
+                continue;
+              }
+              p.live_history_frames =
+                  static_cast<int>(std::ceil(hist_sigmas * p.sigma_s * c.rate - 1e-9));
+              ratios.push_back(c.ratio(p));
+              sum += ratios.back();
+            }
+            const double mean = sum / static_cast<double>(ratios.size());
+            std::printf("| %d | %.2f | %.0e | %.0fσ | %.3f |", order, scale, noise, hist_sigmas,
+                        mean);
+            for (double r : ratios) std::printf(" %.3f |", r);
+            std::printf("\n");
+            if (mean < best) {
+              best = mean;
+              best_p = p;
+              best_p.live_history_frames = static_cast<int>(hist_sigmas);  // in σ, for the print
+            }
+          }
+        }
       }
     }
-    if (rows.empty()) continue;
-    const Row& r0 = rows.front();
-    const double review_ms = 1000.0 * filter::lookahead_frames(review, r0.rate) / r0.rate;
-    const double live_ms = 1000.0 * 2.0 / r0.rate;
-    std::printf("| %s | %.4g | %.1f | %.1f | %.4g |", r0.clip.c_str(), r0.rate, review_ms, live_ms,
-                r0.exaggeration);
-    for (const auto& r : rows)
-      std::printf(" %.3f |", r.exaggeration > 0 ? r.error / r.exaggeration : 0.0);
-    std::printf("\n");
+    std::printf(
+        "\nbest on training: order %d, timescale %.2f s, noise %.0e, history %dσ, mean %.3f\n\n",
+        best_p.live_model_order, best_p.live_model_timescale_s, best_p.live_model_noise,
+        best_p.live_history_frames, best);
   }
+
+  const std::vector<Variant> variants = {
+      {"line, 1σ (before)", polynomial(1, 1.0)},
+      {"parabola, 1σ", polynomial(2, 1.0)},
+      {"optimal FIR (default)", [](filter::CartoonFilterParams& p, double) {
+         p.live_predictor = filter::LivePredictor::kOptimalFir;
+       }}};
+  std::printf(
+      "sigma %.3f s, A %.2f, support ±%.0f sigma; live lookahead 2 frames; "
+      "† = held out of the parameter selection\n\n",
+      review.sigma_s, review.amplitude, review.support_sigmas);
+  std::printf("| clip | rate Hz | review delay ms | live delay ms | exaggeration (RMS) |");
+  for (const auto& v : variants) std::printf(" live error / exaggeration, %s |", v.name.c_str());
+  std::printf("\n|---|---|---|---|---|");
+  for (std::size_t i = 0; i < variants.size(); ++i) std::printf("---|");
+  std::printf("\n");
+  std::vector<std::vector<double>> all(variants.size()), held_out(variants.size());
+  std::string last;
+  for (const Clip& c : clips) {
+    std::vector<double> ratios;
+    for (const auto& v : variants) {
+      filter::CartoonFilterParams live = live_base;
+      v.set(live, c.rate);
+      ratios.push_back(c.ratio(live));
+    }
+    const double review_ms = 1000.0 * filter::lookahead_frames(review, c.rate) / c.rate;
+    const double live_ms = 1000.0 * filter::lookahead_frames(live_base, c.rate) / c.rate;
+    std::printf("| %s | %.4g | %.1f | %.1f | %.4g |", c.label.c_str(), c.rate, review_ms, live_ms,
+                c.exaggeration);
+    for (double r : ratios) std::printf(" %.3f |", r);
+    std::printf("\n");
+    // The Eb015 takes give identical figures (one take, six processings): count them once.
+    const bool duplicate = c.file.rfind("Eb015", 0) == 0 && last.rfind("Eb015", 0) == 0;
+    last = c.file;
+    if (duplicate) continue;
+    for (std::size_t i = 0; i < variants.size(); ++i) {
+      all[i].push_back(ratios[i]);
+      if (!is_training(c.file)) held_out[i].push_back(ratios[i]);
+    }
+  }
+  std::printf("| median over distinct clips (%zu) | | | | |", all[0].size());
+  for (const auto& v : all) std::printf(" %.3f |", median(v));
+  std::printf("\n| median over held-out clips (%zu) | | | | |", held_out[0].size());
+  for (const auto& v : held_out) std::printf(" %.3f |", median(v));
+  std::printf("\n");
   return 0;
 }
