@@ -16,7 +16,11 @@ const char* to_string(FilterMode mode) {
 }
 
 const char* to_string(LivePredictor predictor) {
-  return predictor == LivePredictor::kOptimalFir ? "optimal_fir" : "polynomial";
+  switch (predictor) {
+    case LivePredictor::kOptimalFir: return "optimal_fir";
+    case LivePredictor::kAdaptiveFir: return "adaptive_fir";
+    default: return "polynomial";
+  }
 }
 
 void validate(const CartoonFilterParams& p, double rate_hz) {
@@ -39,8 +43,25 @@ void validate(const CartoonFilterParams& p, double rate_hz) {
   }
   if (p.live_fit_degree < 1 || p.live_fit_degree > 2) bad("live_fit_degree must be 1 or 2");
   if (p.live_predictor != LivePredictor::kPolynomial &&
-      p.live_predictor != LivePredictor::kOptimalFir) {
+      p.live_predictor != LivePredictor::kOptimalFir &&
+      p.live_predictor != LivePredictor::kAdaptiveFir) {
     bad("live_predictor unknown");
+  }
+  if (!std::isfinite(p.live_adapt_memory_s) || p.live_adapt_memory_s <= 0.0 ||
+      p.live_adapt_memory_s * rate_hz > 1e7) {
+    bad("live_adapt_memory_s must be positive (and not absurdly long)");
+  }
+  if (!std::isfinite(p.live_adapt_refresh_s) || p.live_adapt_refresh_s < 0.0 ||
+      p.live_adapt_refresh_s > 1e4) {
+    bad("live_adapt_refresh_s must be in [0, 1e4]");
+  }
+  if (!std::isfinite(p.live_adapt_warmup_s) || p.live_adapt_warmup_s < 0.0 ||
+      p.live_adapt_warmup_s * rate_hz > 1e7) {
+    bad("live_adapt_warmup_s must be non-negative (and not absurdly long)");
+  }
+  if (!std::isfinite(p.live_adapt_loading) || p.live_adapt_loading < 1e-9 ||
+      p.live_adapt_loading > 1e6) {
+    bad("live_adapt_loading must be in [1e-9, 1e6]");
   }
   if (p.live_model_order < 1 || p.live_model_order > 3) bad("live_model_order must be 1, 2 or 3");
   if (!std::isfinite(p.live_model_timescale_s) || p.live_model_timescale_s <= 0.0 ||
@@ -204,6 +225,96 @@ FoldedKernel optimal_fir(const std::vector<double>& kernel, int radius, int avai
   return f;
 }
 
+// kAdaptiveFir: solves channel FIRs from a velocity autocovariance g[0..lags−1] (lag in frames).
+// With Σd = 0 the error only sees increments: E[(Σ d·f)²] = −Σ d_i d_j γ(|i−j|), γ the
+// variogram, γ(h) = Σ_{u,v=1..h} g(u−v)/2 (a PSD g gives a valid γ). Same KKT as optimal_fir,
+// with no allocation once the buffers are sized.
+class AdaptiveSolver {
+ public:
+  void configure(const std::vector<double>& kernel, int radius, int look, int hist) {
+    radius_ = radius;
+    hist_ = hist;
+    lo_ = std::min(-hist, -radius);
+    n_ = radius - lo_ + 1;
+    nw_ = hist + look + 1;
+    k_.assign(static_cast<std::size_t>(n_), 0.0);
+    for (int o = -radius; o <= radius; ++o) {
+      k_[static_cast<std::size_t>(o - lo_)] = kernel[static_cast<std::size_t>(o + radius)];
+    }
+    ksum_ = 0.0;
+    kmom_ = 0.0;
+    for (int i = 0; i < n_; ++i) {
+      ksum_ += k_[static_cast<std::size_t>(i)];
+      kmom_ += static_cast<double>(i + lo_) * k_[static_cast<std::size_t>(i)];
+    }
+    gamma_.assign(static_cast<std::size_t>(n_), 0.0);
+    kkt_.setZero(nw_ + 2, nw_ + 2);
+    rhs_.setZero(nw_ + 2);
+    lu_ = Eigen::PartialPivLU<Eigen::MatrixXd>(nw_ + 2);
+  }
+  int lags() const { return n_ - 1; }
+  int taps() const { return nw_; }
+
+  // g: lags() values with stride `stride`. Writes taps() values to w (stride `wstride`); returns
+  // false (w untouched) when the estimate is degenerate.
+  // taper[h] multiplies lag h (see Work::acov).
+  bool solve(const double* g, std::size_t stride, const std::vector<double>& taper, double loading,
+             double* w, std::size_t wstride) {
+    const double g0 = g[0] * (1.0 + loading);
+    if (!(g0 > 1e-280) || !std::isfinite(g0)) return false;
+    // Variogram, normalised by g0.
+    gamma_[0] = 0.0;
+    double partial = 0.0;  // Σ_{u=1}^{h−1} g(u)
+    for (int h = 1; h < n_; ++h) {
+      if (h >= 2) {
+        partial += taper[static_cast<std::size_t>(h - 1)] *
+                   g[static_cast<std::size_t>(h - 1) * stride] / g0;
+      }
+      gamma_[static_cast<std::size_t>(h)] = gamma_[static_cast<std::size_t>(h - 1)] + 0.5 + partial;
+    }
+    const int first = -hist_ - lo_;
+    for (int r = 0; r < nw_; ++r) {
+      for (int q = 0; q < nw_; ++q) {
+        kkt_(r, q) = -gamma_[static_cast<std::size_t>(std::abs(r - q))];
+      }
+      double acc = 0.0;
+      for (int i = 0; i < n_; ++i) {
+        acc -= gamma_[static_cast<std::size_t>(std::abs(first + r - i))] *
+               k_[static_cast<std::size_t>(i)];
+      }
+      rhs_[r] = acc;
+      const double o = static_cast<double>(r - hist_);
+      kkt_(nw_, r) = kkt_(r, nw_) = 1.0;
+      kkt_(nw_ + 1, r) = kkt_(r, nw_ + 1) = o;
+    }
+    kkt_(nw_, nw_) = kkt_(nw_ + 1, nw_ + 1) = kkt_(nw_, nw_ + 1) = kkt_(nw_ + 1, nw_) = 0.0;
+    rhs_[nw_] = ksum_;
+    rhs_[nw_ + 1] = kmom_;
+    lu_.compute(kkt_);
+    x_ = lu_.solve(rhs_);
+    for (int r = 0; r < nw_; ++r) {
+      if (!std::isfinite(x_[r])) return false;
+    }
+    for (int r = 0; r < nw_; ++r) w[static_cast<std::size_t>(r) * wstride] = x_[r];
+    return true;
+  }
+
+ private:
+  int radius_ = 0;
+  int hist_ = 0;
+  int lo_ = 0;
+  int n_ = 0;
+  int nw_ = 0;
+  std::vector<double> k_;
+  double ksum_ = 0.0;
+  double kmom_ = 0.0;
+  std::vector<double> gamma_;
+  Eigen::MatrixXd kkt_;
+  Eigen::VectorXd rhs_;
+  Eigen::VectorXd x_;
+  Eigen::PartialPivLU<Eigen::MatrixXd> lu_;
+};
+
 // Scratch kept across frames (no allocation per frame once sized).
 struct Work {
   std::vector<double> scratch;
@@ -211,6 +322,19 @@ struct Work {
   FoldedKernel folded;
   std::vector<FoldedKernel> fir;  // kOptimalFir, one per available lookahead 0..look
   bool live_fold = false;
+  // kAdaptiveFir state: per-lag, per-channel velocity autocovariance (lag-major), per-tap,
+  // per-channel FIR (tap-major), the newest frame folded into the estimate.
+  AdaptiveSolver solver;
+  // acov[h] = Σ_τ λ^(e−τ)·Δ(τ)·Δ(τ−h); read as λ^(h/2)·acov[h] (taper), which is the
+  // autocorrelation of the sequence λ^((e−τ)/2)·Δ(τ) and so positive semi-definite.
+  std::vector<double> acov;
+  std::vector<double> taper;
+  std::vector<double> taps;
+  std::int64_t updated_to = 0;
+  std::int64_t folded_frames = 0;  // frames folded into the estimate
+  double forget = 1.0;
+  int per_frame = 1;        // channels re-solved per new frame
+  std::int64_t warmup = 0;  // frames of history before the first re-solve
 };
 
 // The one per-frame routine both forms run. `row(i)` returns the raw input frame i for
@@ -224,7 +348,9 @@ class FrameFilter {
         radius_(radius),
         look_(look),
         mode_(p.mode),
-        fir_mode_(p.mode == FilterMode::kLive && p.live_predictor == LivePredictor::kOptimalFir),
+        fir_mode_(p.mode == FilterMode::kLive && p.live_predictor != LivePredictor::kPolynomial),
+        adaptive_(p.mode == FilterMode::kLive && p.live_predictor == LivePredictor::kAdaptiveFir),
+        loading_(p.live_adapt_loading),
         fit_(p.live_fit_frames),
         degree_(p.live_fit_degree),
         kernel_(kernel),
@@ -239,6 +365,29 @@ class FrameFilter {
         for (int a = 0; a <= look_; ++a) {
           work_.fir.push_back(optimal_fir(kernel_, radius_, a, hist, rate_hz, p));
         }
+        if (adaptive_) {
+          Work& w = work_;
+          w.solver.configure(kernel_, radius_, look_, hist);
+          const auto cs = static_cast<std::size_t>(c_);
+          w.acov.assign(static_cast<std::size_t>(w.solver.lags()) * cs, 0.0);
+          // Every channel starts from the fixed optimal FIR.
+          const FoldedKernel& prior = w.fir[static_cast<std::size_t>(look_)];
+          w.taps.assign(prior.w.size() * cs, 0.0);
+          for (std::size_t k = 0; k < prior.w.size(); ++k) {
+            std::fill_n(w.taps.begin() + static_cast<std::ptrdiff_t>(k * cs), c_, prior.w[k]);
+          }
+          w.updated_to = 0;
+          w.folded_frames = 0;
+          w.forget = std::exp(-1.0 / (p.live_adapt_memory_s * rate_hz));
+          w.taper.resize(static_cast<std::size_t>(w.solver.lags()));
+          for (std::size_t h = 0; h < w.taper.size(); ++h) {
+            w.taper[h] = std::pow(w.forget, 0.5 * static_cast<double>(h));
+          }
+          const double refresh = std::max(1.0, std::round(p.live_adapt_refresh_s * rate_hz));
+          w.per_frame = std::max(1, static_cast<int>(std::ceil(c_ / refresh)));
+          w.warmup = std::max<std::int64_t>(2 * w.solver.lags(),
+                                            std::llround(p.live_adapt_warmup_s * rate_hz));
+        }
       }
       work_.live_fold = true;
     }
@@ -248,11 +397,20 @@ class FrameFilter {
     const std::size_t taps = static_cast<std::size_t>(2 * radius_ + 1);
     const auto cs = static_cast<std::size_t>(c_);
     if (fir_mode_) {
+      if (adaptive_) adapt(known_end, row);
       // The optimal FIR for the lookahead actually available (less than look_ only at the
       // stream's end); before frame 0 the samples are the point reflection.
       const FoldedKernel& f = work_.fir[static_cast<std::size_t>(known_end - t)];
       for (int c = 0; c < c_; ++c) out[c] = 0.0;
-      if (t + f.omin >= 0) {
+      if (adaptive_ && known_end == t + look_ && t + f.omin >= 0) {
+        // Steady state: each channel's own FIR.
+        const double* taps = work_.taps.data();
+        for (std::size_t k = 0; k < f.w.size(); ++k) {
+          const double* r = row(t + f.omin + static_cast<std::int64_t>(k));
+          const double* wk = taps + k * cs;
+          for (int c = 0; c < c_; ++c) out[c] += wk[c] * r[c];
+        }
+      } else if (t + f.omin >= 0) {
         for (std::size_t k = 0; k < f.w.size(); ++k) {
           const double w = f.w[k];
           const double* r = row(t + f.omin + static_cast<std::int64_t>(k));
@@ -326,6 +484,45 @@ class FrameFilter {
     return scratch_[base + ci] + x * (scratch_[base + cs + ci] + x * scratch_[base + 2 * cs + ci]);
   }
 
+  // kAdaptiveFir: folds the frames up to known_end into the velocity autocovariance (each frame
+  // once, in order, whichever form runs), and re-solves the FIRs of the next per_frame channels
+  // (round robin) for every new frame once the warm-up has passed.
+  void adapt(std::int64_t known_end, const RowFn& row) {
+    Work& w = work_;
+    const int lags = w.solver.lags();
+    const auto cs = static_cast<std::size_t>(c_);
+    // After a parameter change mid-stream only the frames the ring still holds are folded in.
+    const std::int64_t from = std::max(
+        {w.updated_to + 1, std::int64_t{1}, known_end - static_cast<std::int64_t>(lags) - 1});
+    for (std::int64_t e = from; e <= known_end; ++e) {
+      const double* a = row(e);
+      const double* b = row(e - 1);
+      const int hmax = static_cast<int>(std::min<std::int64_t>(lags - 1, e - 1));
+      for (std::size_t ci = 0; ci < cs; ++ci) w.acov[ci] *= w.forget;
+      for (int h = hmax + 1; h < lags; ++h) {
+        double* g = w.acov.data() + static_cast<std::size_t>(h) * cs;
+        for (std::size_t ci = 0; ci < cs; ++ci) g[ci] *= w.forget;
+      }
+      for (int h = 0; h <= hmax; ++h) {
+        const double* p = row(e - h);
+        const double* q = row(e - h - 1);
+        double* g = w.acov.data() + static_cast<std::size_t>(h) * cs;
+        if (h > 0) {
+          for (int c = 0; c < c_; ++c) g[c] = w.forget * g[c] + (a[c] - b[c]) * (p[c] - q[c]);
+        } else {
+          for (int c = 0; c < c_; ++c) g[c] += (a[c] - b[c]) * (a[c] - b[c]);
+        }
+      }
+      if (++w.folded_frames >= w.warmup) {
+        for (int q = 0; q < w.per_frame; ++q) {
+          const auto c = static_cast<std::size_t>((e * w.per_frame + q) % c_);
+          w.solver.solve(w.acov.data() + c, cs, w.taper, loading_, w.taps.data() + c, cs);
+        }
+      }
+      w.updated_to = e;
+    }
+  }
+
   // Least-squares polynomial (degree 1 or 2) through the last fit_ samples, in x = i − known_end;
   // stores its coefficients per channel. The design matrix is shared by every channel.
   void fit(std::int64_t known_end, const RowFn& row) {
@@ -362,6 +559,8 @@ class FrameFilter {
   int look_;
   FilterMode mode_;
   bool fir_mode_;
+  bool adaptive_;
+  double loading_;
   int fit_;
   int degree_;
   const std::vector<double>& kernel_;
@@ -424,7 +623,8 @@ void StreamingCartoonFilter::configure() {
   resolved_ = params_;
   resolved_.live_fit_frames = filter::live_fit_frames(params_, rate_hz_);
   const std::int64_t needed =
-      std::max(2 * radius_, filter::live_history_frames(params_, rate_hz_) + lookahead_) +
+      std::max(2 * radius_,
+               2 * (filter::live_history_frames(params_, rate_hz_) + radius_) + lookahead_) +
       resolved_.live_fit_frames + 4;
   if (needed > capacity_) {
     // Grow the ring, keeping the frames it holds.

@@ -40,11 +40,12 @@ const char* to_string(FilterMode mode);  // "review", "live"
 
 // How live mode stands in for the future the centred kernel needs (see the comment above).
 enum class LivePredictor {
-  kPolynomial,  // least-squares polynomial through the recent samples, then the centred kernel
-  kOptimalFir,  // the causal+lookahead FIR closest to the centred kernel under a motion model
+  kPolynomial,   // least-squares polynomial through the recent samples, then the centred kernel
+  kOptimalFir,   // the causal+lookahead FIR closest to the centred kernel under a motion model
+  kAdaptiveFir,  // the same FIR per channel, re-fitted to the take's own recent velocity spectrum
 };
 
-const char* to_string(LivePredictor predictor);  // "polynomial", "optimal_fir"
+const char* to_string(LivePredictor predictor);  // "polynomial", "optimal_fir", "adaptive_fir"
 
 struct CartoonFilterParams {
   double sigma_s = 0.05;        // Gaussian σ in seconds, > 0
@@ -57,15 +58,22 @@ struct CartoonFilterParams {
   // (docs/performance.md, "Filter modes").
   int live_fit_frames = 0;
   int live_fit_degree = 1;
-  LivePredictor live_predictor = LivePredictor::kPolynomial;
+  LivePredictor live_predictor = LivePredictor::kOptimalFir;
   // kOptimalFir only: the motion model (Matérn covariance of smoothness `live_model_order`
   // + 1/2, i.e. 1 = Matérn 3/2, 2 = Matérn 5/2, 3 = squared exponential; time scale in seconds),
   // white measurement noise as a fraction of the signal's variance, and how many past frames the
   // FIR reaches back (0 = the kernel radius L).
   int live_model_order = 2;
-  double live_model_timescale_s = 0.2;
-  double live_model_noise = 1e-3;
+  double live_model_timescale_s = 0.5;
+  double live_model_noise = 1e-4;
   int live_history_frames = 0;
+  // kAdaptiveFir only: memory of the velocity autocovariance estimate (exponential forgetting,
+  // seconds), how often each channel's FIR is re-solved (seconds; the channels take turns), and
+  // the diagonal loading of the estimate (white velocity noise as a fraction of its variance).
+  double live_adapt_memory_s = 8.0;
+  double live_adapt_refresh_s = 0.25;
+  double live_adapt_loading = 1e-3;
+  double live_adapt_warmup_s = 1.0;  // history before the first re-solve (at least 2·(H+L) frames)
 };
 
 // Throws std::invalid_argument naming the bad field (also for a non-positive rate).

@@ -83,6 +83,12 @@ TEST(CartoonFilter, ConstantsAndRampsUnchangedEverywhere) {
     const Eigen::MatrixXd out = cartoon_filter(in, 120.0, params(0.05, 2.0, mode));
     EXPECT_LT((out - in).cwiseAbs().maxCoeff(), 1e-9) << to_string(mode);
   }
+  for (auto predictor : {LivePredictor::kPolynomial, LivePredictor::kAdaptiveFir}) {
+    auto p = params(0.05, 2.0, FilterMode::kLive);
+    p.live_predictor = predictor;
+    const Eigen::MatrixXd out = cartoon_filter(in, 120.0, p);
+    EXPECT_LT((out - in).cwiseAbs().maxCoeff(), 1e-9) << to_string(predictor);
+  }
 }
 
 TEST(CartoonFilter, ZeroAmplitudeIsIdentity) {
@@ -149,12 +155,17 @@ TEST(StreamingCartoonFilter, MatchesBatchReview) {
 }
 
 TEST(StreamingCartoonFilter, MatchesBatchLive) {
-  for (int frames : {1, 3, 30, 250}) {
-    const Eigen::MatrixXd in = random_walk(frames, 4, 99u + static_cast<unsigned>(frames));
-    auto p = params(0.04, 1.0, FilterMode::kLive);
-    const Eigen::MatrixXd batch = cartoon_filter(in, 120.0, p);
-    const Eigen::MatrixXd streamed = stream(in, 120.0, p);
-    EXPECT_LT((batch - streamed).cwiseAbs().maxCoeff(), 1e-9) << frames << " frames";
+  for (auto predictor :
+       {LivePredictor::kPolynomial, LivePredictor::kOptimalFir, LivePredictor::kAdaptiveFir}) {
+    for (int frames : {1, 3, 30, 250, 700}) {
+      const Eigen::MatrixXd in = random_walk(frames, 4, 99u + static_cast<unsigned>(frames));
+      auto p = params(0.04, 1.0, FilterMode::kLive);
+      p.live_predictor = predictor;
+      const Eigen::MatrixXd batch = cartoon_filter(in, 120.0, p);
+      const Eigen::MatrixXd streamed = stream(in, 120.0, p);
+      EXPECT_EQ((batch - streamed).cwiseAbs().maxCoeff(), 0.0)
+          << frames << " frames, " << to_string(predictor);
+    }
   }
 }
 
@@ -181,6 +192,7 @@ TEST(StreamingCartoonFilter, LiveApproximatesReviewOnSmoothMotion) {
   double errors[3] = {0, 0, 0};
   for (int degree : {1, 2}) {
     auto p = params(0.05, 1.0, FilterMode::kLive);
+    p.live_predictor = LivePredictor::kPolynomial;
     p.live_fit_degree = degree;
     p.live_fit_frames = 12;
     const auto live = cartoon_filter(in, 120.0, p);
@@ -251,6 +263,7 @@ TEST(StreamingCartoonFilter, LiveModeIsPredictionThenTheCentredKernel) {
   // extend the signal with it and apply the centred kernel.
   const Eigen::MatrixXd in = random_walk(120, 1, 42);
   auto p = params(0.05, 1.3, FilterMode::kLive);
+  p.live_predictor = LivePredictor::kPolynomial;
   p.live_fit_degree = 2;
   p.live_fit_frames = 8;
   const Eigen::MatrixXd live = cartoon_filter(in, 120.0, p);
@@ -276,4 +289,133 @@ TEST(StreamingCartoonFilter, LiveModeIsPredictionThenTheCentredKernel) {
     }
     EXPECT_NEAR(live(t, 0), in(t, 0) - acc, 1e-9) << t;
   }
+}
+
+TEST(LiveOptimalFir, ReproducesConstantsAndRampsAndIsTheKernelWhenNoFutureIsMissing) {
+  auto p = params(0.05, 1.0, FilterMode::kLive);
+  const auto k = log_kernel(p, 120.0);
+  const int L = static_cast<int>(k.size() / 2);
+  for (int a = 0; a <= 2; ++a) {
+    const auto w = live_optimal_fir(p, 120.0, a);
+    ASSERT_EQ(w.size(), static_cast<std::size_t>(L + a + 1));  // offsets −L..a
+    double sum = 0.0;
+    double moment = 0.0;
+    for (std::size_t i = 0; i < w.size(); ++i) {
+      sum += w[i];
+      moment += (static_cast<double>(i) - L) * w[i];
+    }
+    EXPECT_NEAR(sum, 0.0, 1e-12) << a;
+    EXPECT_NEAR(moment, 0.0, 1e-12) << a;  // Σ o·k = 0 for the symmetric kernel
+  }
+  // σ small enough that the whole kernel fits in the 2 frames of lookahead: nothing to predict,
+  // the live FIR is the centred kernel and live equals review.
+  auto q = params(0.005, 1.0, FilterMode::kLive);
+  ASSERT_EQ(kernel_radius(q, 120.0), 2);
+  const auto kq = log_kernel(q, 120.0);
+  const auto wq = live_optimal_fir(q, 120.0, 2);
+  ASSERT_EQ(wq.size(), kq.size());
+  for (std::size_t i = 0; i < kq.size(); ++i) EXPECT_NEAR(wq[i], kq[i], 1e-12) << i;
+  const Eigen::MatrixXd in = random_walk(200, 2, 3);
+  auto r = q;
+  r.mode = FilterMode::kReview;
+  EXPECT_LT((cartoon_filter(in, 120.0, q) - cartoon_filter(in, 120.0, r))
+                .block(5, 0, 190, 2)
+                .cwiseAbs()
+                .maxCoeff(),
+            1e-9);
+}
+
+TEST(LivePredictors, FiniteAndBoundedOnConstantStepTinyAndNoise) {
+  const int frames = 600;
+  std::mt19937 rng(11);
+  std::normal_distribution<double> n(0.0, 1.0);
+  Eigen::MatrixXd in(frames, 5);
+  for (int t = 0; t < frames; ++t) {
+    in(t, 0) = 7.0;                    // constant
+    in(t, 1) = t < 300 ? 0.0 : 1.0;    // step
+    in(t, 2) = 1e-300 * (t % 7);       // tiny
+    in(t, 3) = n(rng);                 // white noise
+    in(t, 4) = t < 200 ? 0.0 : 1e150;  // huge step
+  }
+  for (auto predictor :
+       {LivePredictor::kPolynomial, LivePredictor::kOptimalFir, LivePredictor::kAdaptiveFir}) {
+    auto p = params(0.05, 1.0, FilterMode::kLive);
+    p.live_predictor = predictor;
+    const Eigen::MatrixXd out = cartoon_filter(in, 120.0, p);
+    const Eigen::MatrixXd review = cartoon_filter(in, 120.0, params(0.05, 1.0));
+    ASSERT_TRUE(out.allFinite()) << to_string(predictor);
+    EXPECT_LT((out.col(0).array() - 7.0).abs().maxCoeff(), 1e-9) << to_string(predictor);
+    // The step: overshoot of the same order as the review filter's, settling back to 1.
+    EXPECT_LT(out.col(1).cwiseAbs().maxCoeff(), 2.0) << to_string(predictor);
+    EXPECT_NEAR(out(frames - 30, 1), 1.0, 1e-6) << to_string(predictor);
+    EXPECT_LT(out.col(2).cwiseAbs().maxCoeff(), 1e-298) << to_string(predictor);
+    // Noise: live output stays within a few times the input's spread.
+    const double spread = in.col(3).cwiseAbs().maxCoeff();
+    EXPECT_LT(out.col(3).cwiseAbs().maxCoeff(), 4.0 * spread) << to_string(predictor);
+    EXPECT_LT(out.col(4).cwiseAbs().maxCoeff(), 2.0 * 1e150) << to_string(predictor);
+    (void)review;
+  }
+}
+
+TEST(LivePredictors, AdaptiveFirLearnsASinusoidBetterThanTheFixedOne) {
+  // A pure 2 Hz sinusoid is perfectly predictable from its own past: once the velocity
+  // autocovariance has been learnt, the adaptive FIR tracks the review output much more closely
+  // than the fixed model FIR.
+  Eigen::MatrixXd in(1800, 1);
+  for (int i = 0; i < 1800; ++i) in(i, 0) = std::sin(2.0 * 3.14159265358979 * 2.0 * i / 120.0);
+  const auto review = cartoon_filter(in, 120.0, params(0.05, 1.0));
+  auto p = params(0.05, 1.0, FilterMode::kLive);
+  const double fixed = (cartoon_filter(in, 120.0, p) - review).block(1200, 0, 500, 1).norm();
+  p.live_predictor = LivePredictor::kAdaptiveFir;
+  const double adaptive = (cartoon_filter(in, 120.0, p) - review).block(1200, 0, 500, 1).norm();
+  const double exaggeration = (review - in).block(1200, 0, 500, 1).norm();
+  EXPECT_LT(adaptive, 0.5 * fixed);
+  EXPECT_LT(adaptive, 0.1 * exaggeration);
+}
+
+TEST(StreamingCartoonFilter, SwitchingToTheAdaptivePredictorMidStream) {
+  const Eigen::MatrixXd in = random_walk(400, 3, 8);
+  StreamingCartoonFilter f(3, 120.0, params(0.05, 1.0));
+  std::vector<double> out(3);
+  std::int64_t last = -1;
+  for (int t = 0; t < 400; ++t) {
+    if (t == 150) {
+      auto p = params(0.05, 1.0, FilterMode::kLive);
+      p.live_predictor = LivePredictor::kAdaptiveFir;
+      f.set_params(p);
+    }
+    if (t == 300) f.set_params(params(0.05, 1.0, FilterMode::kLive));
+    const double frame[3] = {in(t, 0), in(t, 1), in(t, 2)};
+    if (f.push(frame, out)) {
+      EXPECT_GT(f.output_frame(), last);
+      last = f.output_frame();
+      for (double v : out) EXPECT_TRUE(std::isfinite(v));
+      if (t >= 150) {
+        EXPECT_EQ(f.output_frame(), t - 2);
+      }
+    }
+  }
+  EXPECT_EQ(f.params().live_predictor, LivePredictor::kOptimalFir);
+}
+
+TEST(CartoonFilterParams, LivePredictorFieldsValidated) {
+  auto p = params(0.05, 1.0, FilterMode::kLive);
+  p.live_model_timescale_s = 0.0;
+  EXPECT_THROW(validate(p, 120.0), std::invalid_argument);
+  p = params(0.05, 1.0, FilterMode::kLive);
+  p.live_model_noise = -1.0;
+  EXPECT_THROW(validate(p, 120.0), std::invalid_argument);
+  p = params(0.05, 1.0, FilterMode::kLive);
+  p.live_model_order = 4;
+  EXPECT_THROW(validate(p, 120.0), std::invalid_argument);
+  p = params(0.05, 1.0, FilterMode::kLive);
+  p.live_history_frames = 1;
+  EXPECT_THROW(validate(p, 120.0), std::invalid_argument);
+  p = params(0.05, 1.0, FilterMode::kLive);
+  p.live_adapt_memory_s = NAN;
+  EXPECT_THROW(validate(p, 120.0), std::invalid_argument);
+  p = params(0.05, 1.0, FilterMode::kLive);
+  p.live_adapt_loading = 0.0;
+  EXPECT_THROW(validate(p, 120.0), std::invalid_argument);
+  EXPECT_STREQ(to_string(LivePredictor::kAdaptiveFir), "adaptive_fir");
 }
