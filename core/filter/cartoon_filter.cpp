@@ -19,6 +19,7 @@ const char* to_string(LivePredictor predictor) {
   switch (predictor) {
     case LivePredictor::kOptimalFir: return "optimal_fir";
     case LivePredictor::kAdaptiveFir: return "adaptive_fir";
+    case LivePredictor::kSelectedFir: return "selected_fir";
     default: return "polynomial";
   }
 }
@@ -44,7 +45,8 @@ void validate(const CartoonFilterParams& p, double rate_hz) {
   if (p.live_fit_degree < 1 || p.live_fit_degree > 2) bad("live_fit_degree must be 1 or 2");
   if (p.live_predictor != LivePredictor::kPolynomial &&
       p.live_predictor != LivePredictor::kOptimalFir &&
-      p.live_predictor != LivePredictor::kAdaptiveFir) {
+      p.live_predictor != LivePredictor::kAdaptiveFir &&
+      p.live_predictor != LivePredictor::kSelectedFir) {
     bad("live_predictor unknown");
   }
   if (!std::isfinite(p.live_adapt_memory_s) || p.live_adapt_memory_s <= 0.0 ||
@@ -54,6 +56,14 @@ void validate(const CartoonFilterParams& p, double rate_hz) {
   if (!std::isfinite(p.live_adapt_refresh_s) || p.live_adapt_refresh_s < 0.0 ||
       p.live_adapt_refresh_s > 1e4) {
     bad("live_adapt_refresh_s must be in [0, 1e4]");
+  }
+  if (!std::isfinite(p.live_select_memory_s) || p.live_select_memory_s <= 0.0 ||
+      p.live_select_memory_s * rate_hz > 1e7) {
+    bad("live_select_memory_s must be positive (and not absurdly long)");
+  }
+  if (!std::isfinite(p.live_adapt_prior_s) || p.live_adapt_prior_s < 0.0 ||
+      p.live_adapt_prior_s * rate_hz > 1e7) {
+    bad("live_adapt_prior_s must be non-negative (and not absurdly long)");
   }
   if (!std::isfinite(p.live_adapt_warmup_s) || p.live_adapt_warmup_s < 0.0 ||
       p.live_adapt_warmup_s * rate_hz > 1e7) {
@@ -257,19 +267,14 @@ class AdaptiveSolver {
 
   // g: lags() values with stride `stride`. Writes taps() values to w (stride `wstride`); returns
   // false (w untouched) when the estimate is degenerate.
-  // taper[h] multiplies lag h (see Work::acov).
-  bool solve(const double* g, std::size_t stride, const std::vector<double>& taper, double loading,
-             double* w, std::size_t wstride) {
+  bool solve(const double* g, std::size_t stride, double loading, double* w, std::size_t wstride) {
     const double g0 = g[0] * (1.0 + loading);
     if (!(g0 > 1e-280) || !std::isfinite(g0)) return false;
     // Variogram, normalised by g0.
     gamma_[0] = 0.0;
     double partial = 0.0;  // Σ_{u=1}^{h−1} g(u)
     for (int h = 1; h < n_; ++h) {
-      if (h >= 2) {
-        partial += taper[static_cast<std::size_t>(h - 1)] *
-                   g[static_cast<std::size_t>(h - 1) * stride] / g0;
-      }
+      if (h >= 2) partial += g[static_cast<std::size_t>(h - 1) * stride] / g0;
       gamma_[static_cast<std::size_t>(h)] = gamma_[static_cast<std::size_t>(h - 1)] + 0.5 + partial;
     }
     const int first = -hist_ - lo_;
@@ -330,7 +335,24 @@ struct Work {
   std::vector<double> acov;
   std::vector<double> taper;
   std::vector<double> taps;
+  std::vector<double> dring;      // winsorised velocities, lags+1 frames × channels
+  std::vector<double> msq;        // per channel Σ λ^(m−τ)·Δ(τ)², for the winsorising scale
+  std::vector<double> med;        // scratch for the start-up median
+  std::vector<double> mix;        // scratch: the autocorrelation a solve uses
+  std::vector<double> prior_acf;  // the model's velocity autocorrelation
+  double prior_frames = 0.0;      // its weight, in frames
+  double weight = 0.0;            // Σ λ^(m−τ) over the folded frames
+  std::int64_t first_folded = 1;
+  std::int64_t solved = 0;  // channel solves so far
+  double refresh = 1.0;     // frames between two solves of one channel
   std::int64_t updated_to = 0;
+  // kSelectedFir state: the bank (tap-major per expert), per expert × channel tracking error,
+  // per channel chosen expert.
+  std::vector<std::vector<double>> bank;
+  std::vector<double> score;
+  std::vector<int> chosen;
+  std::int64_t scored_to = 0;
+  double select_forget = 1.0;
   std::int64_t folded_frames = 0;  // frames folded into the estimate
   double forget = 1.0;
   int per_frame = 1;        // channels re-solved per new frame
@@ -350,6 +372,7 @@ class FrameFilter {
         mode_(p.mode),
         fir_mode_(p.mode == FilterMode::kLive && p.live_predictor != LivePredictor::kPolynomial),
         adaptive_(p.mode == FilterMode::kLive && p.live_predictor == LivePredictor::kAdaptiveFir),
+        selected_(p.mode == FilterMode::kLive && p.live_predictor == LivePredictor::kSelectedFir),
         loading_(p.live_adapt_loading),
         fit_(p.live_fit_frames),
         degree_(p.live_fit_degree),
@@ -365,6 +388,37 @@ class FrameFilter {
         for (int a = 0; a <= look_; ++a) {
           work_.fir.push_back(optimal_fir(kernel_, radius_, a, hist, rate_hz, p));
         }
+        if (selected_) {
+          Work& w = work_;
+          const auto cs = static_cast<std::size_t>(c_);
+          w.bank.clear();
+          int start = 0;
+          double nearest = 1e300;
+          int e = 0;
+          for (double noise : {1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2}) {
+            CartoonFilterParams q = p;
+            q.live_model_noise = noise;
+            w.bank.push_back(optimal_fir(kernel_, radius_, look_, hist, rate_hz, q).w);
+            const double d =
+                std::abs(std::log(noise) - std::log(std::max(p.live_model_noise, 1e-12)));
+            if (d < nearest) {
+              nearest = d;
+              start = e;
+            }
+            ++e;
+          }
+          // Every channel starts with the expert nearest the configured model.
+          w.chosen.assign(cs, start);
+
+          w.score.assign(w.bank.size() * cs, 0.0);
+          const std::vector<double>& w0 = w.bank[static_cast<std::size_t>(start)];
+          w.taps.assign(w0.size() * cs, 0.0);
+          for (std::size_t k = 0; k < w0.size(); ++k) {
+            std::fill_n(w.taps.begin() + static_cast<std::ptrdiff_t>(k * cs), c_, w0[k]);
+          }
+          w.scored_to = 0;
+          w.select_forget = std::exp(-1.0 / (p.live_select_memory_s * rate_hz));
+        }
         if (adaptive_) {
           Work& w = work_;
           w.solver.configure(kernel_, radius_, look_, hist);
@@ -378,13 +432,33 @@ class FrameFilter {
           }
           w.updated_to = 0;
           w.folded_frames = 0;
+          w.weight = 0.0;
+          w.solved = 0;
+          const auto lags = static_cast<std::size_t>(w.solver.lags());
+          w.dring.assign((lags + 1) * cs, 0.0);
+          w.msq.assign(cs, 0.0);
+          w.med.assign(lags, 0.0);
+          w.mix.assign(lags, 0.0);
+          // The model's covariance K (noise included) gives Δ's autocovariance
+          // 2K(h) − K(h−1) − K(h+1).
+          auto model = [&](int h) {
+            return model_covariance(p.live_model_order, p.live_model_timescale_s, h / rate_hz) +
+                   (h == 0 ? p.live_model_noise : 0.0);
+          };
+          w.prior_acf.resize(lags);
+          for (std::size_t h = 0; h < lags; ++h) {
+            const int hi = static_cast<int>(h);
+            w.prior_acf[h] = 2.0 * model(hi) - model(std::abs(hi - 1)) - model(hi + 1);
+          }
+          const double p0 = w.prior_acf[0];
+          for (double& v : w.prior_acf) v /= p0;
+          w.prior_frames = p.live_adapt_prior_s * rate_hz;
           w.forget = std::exp(-1.0 / (p.live_adapt_memory_s * rate_hz));
           w.taper.resize(static_cast<std::size_t>(w.solver.lags()));
           for (std::size_t h = 0; h < w.taper.size(); ++h) {
             w.taper[h] = std::pow(w.forget, 0.5 * static_cast<double>(h));
           }
-          const double refresh = std::max(1.0, std::round(p.live_adapt_refresh_s * rate_hz));
-          w.per_frame = std::max(1, static_cast<int>(std::ceil(c_ / refresh)));
+          w.refresh = std::max(1.0, p.live_adapt_refresh_s * rate_hz);
           w.warmup = std::max<std::int64_t>(2 * w.solver.lags(),
                                             std::llround(p.live_adapt_warmup_s * rate_hz));
         }
@@ -398,11 +472,12 @@ class FrameFilter {
     const auto cs = static_cast<std::size_t>(c_);
     if (fir_mode_) {
       if (adaptive_) adapt(known_end, row);
+      if (selected_) select(known_end, row);
       // The optimal FIR for the lookahead actually available (less than look_ only at the
       // stream's end); before frame 0 the samples are the point reflection.
       const FoldedKernel& f = work_.fir[static_cast<std::size_t>(known_end - t)];
       for (int c = 0; c < c_; ++c) out[c] = 0.0;
-      if (adaptive_ && known_end == t + look_ && t + f.omin >= 0) {
+      if ((adaptive_ || selected_) && known_end == t + look_ && t + f.omin >= 0) {
         // Steady state: each channel's own FIR.
         const double* taps = work_.taps.data();
         for (std::size_t k = 0; k < f.w.size(); ++k) {
@@ -484,43 +559,140 @@ class FrameFilter {
     return scratch_[base + ci] + x * (scratch_[base + cs + ci] + x * scratch_[base + 2 * cs + ci]);
   }
 
-  // kAdaptiveFir: folds the frames up to known_end into the velocity autocovariance (each frame
-  // once, in order, whichever form runs), and re-solves the FIRs of the next per_frame channels
-  // (round robin) for every new frame once the warm-up has passed.
+  // kAdaptiveFir: folds the velocities Δ(m) = f(m) − f(m−1) up to m = known_end − delay into the
+  // autocovariance, each once and in order whichever form runs, winsorised at kClip times the
+  // channel's running RMS velocity (before any is known: 1.4826 × the median |Δ| of the `delay`
+  // velocities that follow, which the delay makes available), so that an isolated jump (a T-pose
+  // first frame, a marker swap) does not read as white velocity for the whole memory. Then
+  // re-solves channel FIRs in turn, C·(frames)/refresh of them so far, once warm.
   void adapt(std::int64_t known_end, const RowFn& row) {
+    constexpr double kClip = 4.0;
     Work& w = work_;
     const int lags = w.solver.lags();
+    const std::int64_t delay = lags;
     const auto cs = static_cast<std::size_t>(c_);
+    const auto ring = static_cast<std::int64_t>(lags + 1);
     // After a parameter change mid-stream only the frames the ring still holds are folded in.
-    const std::int64_t from = std::max(
-        {w.updated_to + 1, std::int64_t{1}, known_end - static_cast<std::int64_t>(lags) - 1});
-    for (std::int64_t e = from; e <= known_end; ++e) {
-      const double* a = row(e);
-      const double* b = row(e - 1);
-      const int hmax = static_cast<int>(std::min<std::int64_t>(lags - 1, e - 1));
-      for (std::size_t ci = 0; ci < cs; ++ci) w.acov[ci] *= w.forget;
-      for (int h = hmax + 1; h < lags; ++h) {
-        double* g = w.acov.data() + static_cast<std::size_t>(h) * cs;
-        for (std::size_t ci = 0; ci < cs; ++ci) g[ci] *= w.forget;
-      }
-      for (int h = 0; h <= hmax; ++h) {
-        const double* p = row(e - h);
-        const double* q = row(e - h - 1);
-        double* g = w.acov.data() + static_cast<std::size_t>(h) * cs;
-        if (h > 0) {
-          for (int c = 0; c < c_; ++c) g[c] = w.forget * g[c] + (a[c] - b[c]) * (p[c] - q[c]);
+    const std::int64_t from = std::max({w.updated_to + 1, std::int64_t{1},
+                                        known_end - delay - static_cast<std::int64_t>(lags) - 1});
+    for (std::int64_t m = from; m <= known_end - delay; ++m) {
+      const double* a = row(m);
+      const double* b = row(m - 1);
+      double* dm = w.dring.data() + static_cast<std::size_t>(m % ring) * cs;
+      for (int c = 0; c < c_; ++c) {
+        const double d = a[c] - b[c];
+        double scale = 0.0;
+        if (w.weight >= static_cast<double>(delay)) {
+          scale = std::sqrt(w.msq[static_cast<std::size_t>(c)] / w.weight);
         } else {
-          for (int c = 0; c < c_; ++c) g[c] += (a[c] - b[c]) * (a[c] - b[c]);
+          for (std::int64_t j = 0; j < delay; ++j) {
+            w.med[static_cast<std::size_t>(j)] = std::abs(row(m + j)[c] - row(m + j - 1)[c]);
+          }
+          auto mid = w.med.begin() + static_cast<std::ptrdiff_t>(delay / 2);
+          std::nth_element(w.med.begin(), mid, w.med.end());
+          scale = 1.4826 * *mid;
+        }
+        const double lim = kClip * scale;
+        dm[c] = std::clamp(d, -lim, lim);
+      }
+      if (w.folded_frames == 0) w.first_folded = m;
+      const int hmax = static_cast<int>(std::min<std::int64_t>(lags - 1, m - w.first_folded));
+      for (int h = 0; h < lags; ++h) {
+        double* g = w.acov.data() + static_cast<std::size_t>(h) * cs;
+        if (h > hmax) {
+          for (std::size_t ci = 0; ci < cs; ++ci) g[ci] *= w.forget;
+          continue;
+        }
+        const double* dh = w.dring.data() + static_cast<std::size_t>((m - h) % ring) * cs;
+        for (int c = 0; c < c_; ++c) g[c] = w.forget * g[c] + dm[c] * dh[c];
+      }
+      for (int c = 0; c < c_; ++c) {
+        w.msq[static_cast<std::size_t>(c)] =
+            w.forget * w.msq[static_cast<std::size_t>(c)] + dm[c] * dm[c];
+      }
+      w.weight = w.forget * w.weight + 1.0;
+      ++w.folded_frames;
+      if (w.folded_frames >= w.warmup) {
+        const auto target = static_cast<std::int64_t>(
+            std::floor(static_cast<double>(w.folded_frames - w.warmup + 1) * c_ / w.refresh));
+        for (; w.solved < target; ++w.solved) {
+          const auto c = static_cast<std::size_t>(w.solved % c_);
+          // Normalised, tapered autocorrelation mixed with the model prior's, weighted by the
+          // effective number of frames behind each.
+          const double g0 = w.acov[c];
+          const double prior = w.prior_frames;
+          const double own = g0 > 1e-280 && std::isfinite(g0) ? w.weight : 0.0;
+          if (own + prior <= 0.0) continue;
+          for (int h = 0; h < lags; ++h) {
+            const double emp = own > 0.0 ? w.taper[static_cast<std::size_t>(h)] *
+                                               w.acov[static_cast<std::size_t>(h) * cs + c] / g0
+                                         : 0.0;
+            w.mix[static_cast<std::size_t>(h)] =
+                (own * emp + prior * w.prior_acf[static_cast<std::size_t>(h)]) / (own + prior);
+          }
+          w.solver.solve(w.mix.data(), 1, loading_, w.taps.data() + c, cs);
         }
       }
-      if (++w.folded_frames >= w.warmup) {
-        for (int q = 0; q < w.per_frame; ++q) {
-          const auto c = static_cast<std::size_t>((e * w.per_frame + q) % c_);
-          w.solver.solve(w.acov.data() + c, cs, w.taper, loading_, w.taps.data() + c, cs);
-        }
-      }
-      w.updated_to = e;
+      w.updated_to = m;
     }
+  }
+
+  // kSelectedFir: for every frame τ = known_end − L whose review output is now known (each once,
+  // in order), scores every expert of the bank on every channel by its squared error against
+  // that output (exponential forgetting), and switches each channel to its best expert.
+  void select(std::int64_t known_end, const RowFn& row) {
+    Work& w = work_;
+    const auto cs = static_cast<std::size_t>(c_);
+    const std::int64_t hist = static_cast<std::int64_t>(w.bank[0].size()) - look_ - 1;
+    const std::int64_t reach = std::max<std::int64_t>(hist, radius_);
+    const std::int64_t from =
+        std::max({w.scored_to + 1, reach, known_end - radius_ - 2 * reach - 2});
+    const std::size_t nb = w.bank.size();
+    const std::size_t ntap = w.bank[0].size();
+    for (std::int64_t tau = from; tau + radius_ <= known_end; ++tau) {
+      // Review output (the kernel part) per channel into mix-sized scratch.
+      scratch_.assign((nb + 1) * cs, 0.0);
+      double* y = scratch_.data();
+      for (int o = -radius_; o <= radius_; ++o) {
+        const double kv = kernel_[static_cast<std::size_t>(o + radius_)];
+        const double* r = row(tau + o);
+        for (int c = 0; c < c_; ++c) y[c] += kv * r[c];
+      }
+      for (std::size_t b = 0; b < nb; ++b) {
+        double* yb = scratch_.data() + (b + 1) * cs;
+        const std::vector<double>& wb = w.bank[b];
+        for (std::size_t k = 0; k < ntap; ++k) {
+          const double wv = wb[k];
+          const double* r = row(tau - hist + static_cast<std::int64_t>(k));
+          for (int c = 0; c < c_; ++c) yb[c] += wv * r[c];
+        }
+        double* sb = w.score.data() + b * cs;
+        for (int c = 0; c < c_; ++c) {
+          const double err = yb[c] - y[c];
+          const double v = w.select_forget * sb[c] + err * err;
+          sb[c] = std::isfinite(v) ? v : sb[c];
+        }
+      }
+      for (std::size_t c = 0; c < cs; ++c) {
+        int best = w.chosen[c];
+        for (std::size_t b = 0; b < nb; ++b) {
+          if (w.score[b * cs + c] < w.score[static_cast<std::size_t>(best) * cs + c]) {
+            best = static_cast<int>(b);
+          }
+        }
+        choose(c, best);
+      }
+      w.scored_to = tau;
+    }
+  }
+
+  void choose(std::size_t c, int expert) {
+    Work& w = work_;
+    if (expert == w.chosen[c]) return;
+    w.chosen[c] = expert;
+    const auto cs = static_cast<std::size_t>(c_);
+    const std::vector<double>& wb = w.bank[static_cast<std::size_t>(expert)];
+    for (std::size_t k = 0; k < wb.size(); ++k) w.taps[k * cs + c] = wb[k];
   }
 
   // Least-squares polynomial (degree 1 or 2) through the last fit_ samples, in x = i − known_end;
@@ -560,6 +732,7 @@ class FrameFilter {
   FilterMode mode_;
   bool fir_mode_;
   bool adaptive_;
+  bool selected_;
   double loading_;
   int fit_;
   int degree_;

@@ -43,9 +43,12 @@ enum class LivePredictor {
   kPolynomial,   // least-squares polynomial through the recent samples, then the centred kernel
   kOptimalFir,   // the causal+lookahead FIR closest to the centred kernel under a motion model
   kAdaptiveFir,  // the same FIR per channel, re-fitted to the take's own recent velocity spectrum
+  kSelectedFir,  // per channel, of a bank of kOptimalFir FIRs (model noise levels), the one that
+                 // has tracked the review output best over the take's recent past
 };
 
-const char* to_string(LivePredictor predictor);  // "polynomial", "optimal_fir", "adaptive_fir"
+// "polynomial", "optimal_fir", "adaptive_fir", "selected_fir"
+const char* to_string(LivePredictor predictor);
 
 struct CartoonFilterParams {
   double sigma_s = 0.05;        // Gaussian σ in seconds, > 0
@@ -64,16 +67,21 @@ struct CartoonFilterParams {
   // white measurement noise as a fraction of the signal's variance, and how many past frames the
   // FIR reaches back (0 = the kernel radius L).
   int live_model_order = 2;
-  double live_model_timescale_s = 0.5;
-  double live_model_noise = 1e-4;
+  double live_model_timescale_s = 0.7;
+  double live_model_noise = 1e-5;
   int live_history_frames = 0;
   // kAdaptiveFir only: memory of the velocity autocovariance estimate (exponential forgetting,
   // seconds), how often each channel's FIR is re-solved (seconds; the channels take turns), and
   // the diagonal loading of the estimate (white velocity noise as a fraction of its variance).
-  double live_adapt_memory_s = 8.0;
-  double live_adapt_refresh_s = 0.25;
+  double live_adapt_memory_s = 2.0;
+  double live_adapt_refresh_s = 1.0;
   double live_adapt_loading = 1e-3;
+  double live_adapt_prior_s = 4.0;   // weight of the model prior, in seconds of take
   double live_adapt_warmup_s = 1.0;  // history before the first re-solve (at least 2·(H+L) frames)
+  // kSelectedFir only: memory of each FIR's tracking error (exponential forgetting, seconds).
+  // The bank is the kOptimalFir model at noise levels 1e-7, 1e-6, …, 1e-2 (the model's order and
+  // time scale as above).
+  double live_select_memory_s = 4.0;
 };
 
 // Throws std::invalid_argument naming the bad field (also for a non-positive rate).

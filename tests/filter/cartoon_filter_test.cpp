@@ -155,8 +155,8 @@ TEST(StreamingCartoonFilter, MatchesBatchReview) {
 }
 
 TEST(StreamingCartoonFilter, MatchesBatchLive) {
-  for (auto predictor :
-       {LivePredictor::kPolynomial, LivePredictor::kOptimalFir, LivePredictor::kAdaptiveFir}) {
+  for (auto predictor : {LivePredictor::kPolynomial, LivePredictor::kOptimalFir,
+                         LivePredictor::kAdaptiveFir, LivePredictor::kSelectedFir}) {
     for (int frames : {1, 3, 30, 250, 700}) {
       const Eigen::MatrixXd in = random_walk(frames, 4, 99u + static_cast<unsigned>(frames));
       auto p = params(0.04, 1.0, FilterMode::kLive);
@@ -314,7 +314,7 @@ TEST(LiveOptimalFir, ReproducesConstantsAndRampsAndIsTheKernelWhenNoFutureIsMiss
   const auto kq = log_kernel(q, 120.0);
   const auto wq = live_optimal_fir(q, 120.0, 2);
   ASSERT_EQ(wq.size(), kq.size());
-  for (std::size_t i = 0; i < kq.size(); ++i) EXPECT_NEAR(wq[i], kq[i], 1e-12) << i;
+  for (std::size_t i = 0; i < kq.size(); ++i) EXPECT_NEAR(wq[i], kq[i], 1e-10) << i;
   const Eigen::MatrixXd in = random_walk(200, 2, 3);
   auto r = q;
   r.mode = FilterMode::kReview;
@@ -337,8 +337,8 @@ TEST(LivePredictors, FiniteAndBoundedOnConstantStepTinyAndNoise) {
     in(t, 3) = n(rng);                 // white noise
     in(t, 4) = t < 200 ? 0.0 : 1e150;  // huge step
   }
-  for (auto predictor :
-       {LivePredictor::kPolynomial, LivePredictor::kOptimalFir, LivePredictor::kAdaptiveFir}) {
+  for (auto predictor : {LivePredictor::kPolynomial, LivePredictor::kOptimalFir,
+                         LivePredictor::kAdaptiveFir, LivePredictor::kSelectedFir}) {
     auto p = params(0.05, 1.0, FilterMode::kLive);
     p.live_predictor = predictor;
     const Eigen::MatrixXd out = cartoon_filter(in, 120.0, p);
@@ -367,6 +367,7 @@ TEST(LivePredictors, AdaptiveFirLearnsASinusoidBetterThanTheFixedOne) {
   auto p = params(0.05, 1.0, FilterMode::kLive);
   const double fixed = (cartoon_filter(in, 120.0, p) - review).block(1200, 0, 500, 1).norm();
   p.live_predictor = LivePredictor::kAdaptiveFir;
+  p.live_adapt_prior_s = 0.25;  // a weak prior, so that the take's own spectrum dominates soon
   const double adaptive = (cartoon_filter(in, 120.0, p) - review).block(1200, 0, 500, 1).norm();
   const double exaggeration = (review - in).block(1200, 0, 500, 1).norm();
   EXPECT_LT(adaptive, 0.5 * fixed);

@@ -196,8 +196,8 @@ int main(int argc, char** argv) {
     double best = 1e300;
     filter::CartoonFilterParams best_p = live_base;
     for (int order : {1, 2, 3}) {
-      for (double scale : {0.05, 0.1, 0.15, 0.2, 0.3, 0.5, 1.0}) {
-        for (double noise : {1e-4, 1e-3, 1e-2, 1e-1}) {
+      for (double scale : {0.1, 0.2, 0.3, 0.5, 0.7, 1.0, 2.0}) {
+        for (double noise : {1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2}) {
           for (double hist_sigmas : {3.0, 6.0}) {
             filter::CartoonFilterParams p = live_base;
             p.live_predictor = filter::LivePredictor::kOptimalFir;
@@ -234,44 +234,78 @@ int main(int argc, char** argv) {
         "\nkAdaptiveFir grid on the same clips\n\n| memory s | loading | warm-up s | "
         "mean ratio |");
     for (const char* t : kTraining) std::printf(" %s |", t);
-    std::printf("\n|---|---|---|---|");
+    std::printf("\n|---|---|---|---|---|");
     for (std::size_t i = 0; i < std::size(kTraining); ++i) std::printf("---|");
     std::printf("\n");
     double best_a = 1e300;
     filter::CartoonFilterParams best_ap = live_base;
-    for (double memory : {0.5, 1.0, 2.0, 4.0, 8.0}) {
-      for (double loading : {1e-3, 1e-2, 1e-1, 1.0}) {
-        for (double warmup : {0.25, 0.5, 1.0}) {
-          filter::CartoonFilterParams p = live_base;
-          p.live_predictor = filter::LivePredictor::kAdaptiveFir;
-          p.live_adapt_memory_s = memory;
-          p.live_adapt_loading = loading;
-          p.live_adapt_warmup_s = warmup;
-          std::vector<double> ratios;
-          double sum = 0.0;
-          for (const Clip& c : clips) {
-            if (!is_training(c.file) ||
-                (c.file.rfind("Eb015", 0) == 0 && c.file != "Eb015pi.c3d")) {
-              continue;
+    for (double memory : {2.0, 4.0, 8.0, 16.0}) {
+      for (double prior : {0.0, 0.25, 1.0, 4.0})
+        for (double loading : {1e-3, 1e-2}) {
+          for (double warmup : {0.25, 1.0}) {
+            filter::CartoonFilterParams p = live_base;
+            p.live_adapt_prior_s = prior;
+            p.live_predictor = filter::LivePredictor::kAdaptiveFir;
+            p.live_adapt_memory_s = memory;
+            p.live_adapt_loading = loading;
+            p.live_adapt_warmup_s = warmup;
+            std::vector<double> ratios;
+            double sum = 0.0;
+            for (const Clip& c : clips) {
+              if (!is_training(c.file) ||
+                  (c.file.rfind("Eb015", 0) == 0 && c.file != "Eb015pi.c3d")) {
+                continue;
+              }
+              ratios.push_back(c.ratio(p));
+              sum += ratios.back();
             }
-            ratios.push_back(c.ratio(p));
-            sum += ratios.back();
-          }
-          const double mean = sum / static_cast<double>(ratios.size());
-          std::printf("| %.2f | %.0e | %.2f | %.3f |", memory, loading, warmup, mean);
-          for (double r : ratios) std::printf(" %.3f |", r);
-          std::printf("\n");
-          if (mean < best_a) {
-            best_a = mean;
-            best_ap = p;
+            const double mean = sum / static_cast<double>(ratios.size());
+            std::printf("| %.2f | %.2f | %.0e | %.2f | %.3f |", memory, prior, loading, warmup,
+                        mean);
+            for (double r : ratios) std::printf(" %.3f |", r);
+            std::printf("\n");
+            if (mean < best_a) {
+              best_a = mean;
+              best_ap = p;
+            }
           }
         }
-      }
     }
     std::printf(
-        "\nbest adaptive on training: memory %.2f s, loading %.0e, warm-up %.2f s, mean %.3f\n",
-        best_ap.live_adapt_memory_s, best_ap.live_adapt_loading, best_ap.live_adapt_warmup_s,
-        best_a);
+        "\nbest adaptive on training: memory %.2f s, prior %.2f s, loading %.0e, warm-up %.2f s, "
+        "mean %.3f\n",
+        best_ap.live_adapt_memory_s, best_ap.live_adapt_prior_s, best_ap.live_adapt_loading,
+        best_ap.live_adapt_warmup_s, best_a);
+    std::printf("\nkSelectedFir memory on the same clips\n\n| memory s | mean ratio |");
+    for (const char* t : kTraining) std::printf(" %s |", t);
+    std::printf("\n|---|---|");
+    for (std::size_t i = 0; i < std::size(kTraining); ++i) std::printf("---|");
+    std::printf("\n");
+    double best_s = 1e300;
+    double best_sm = 0.0;
+    for (double memory : {0.25, 0.5, 1.0, 2.0, 4.0, 8.0}) {
+      filter::CartoonFilterParams p = live_base;
+      p.live_predictor = filter::LivePredictor::kSelectedFir;
+      p.live_select_memory_s = memory;
+      std::vector<double> ratios;
+      double sum = 0.0;
+      for (const Clip& c : clips) {
+        if (!is_training(c.file) || (c.file.rfind("Eb015", 0) == 0 && c.file != "Eb015pi.c3d")) {
+          continue;
+        }
+        ratios.push_back(c.ratio(p));
+        sum += ratios.back();
+      }
+      const double mean = sum / static_cast<double>(ratios.size());
+      std::printf("| %.2f | %.3f |", memory, mean);
+      for (double r : ratios) std::printf(" %.3f |", r);
+      std::printf("\n");
+      if (mean < best_s) {
+        best_s = mean;
+        best_sm = memory;
+      }
+    }
+    std::printf("\nbest selected on training: memory %.2f s, mean %.3f\n", best_sm, best_s);
     std::printf(
         "\nbest on training: order %d, timescale %.2f s, noise %.0e, history %dσ, mean %.3f\n\n",
         best_p.live_model_order, best_p.live_model_timescale_s, best_p.live_model_noise,
@@ -283,8 +317,10 @@ int main(int argc, char** argv) {
       {"parabola, 1σ", polynomial(2, 1.0)},
       {"optimal FIR", [](filter::CartoonFilterParams& p,
                          double) { p.live_predictor = filter::LivePredictor::kOptimalFir; }},
-      {"adaptive FIR", [](filter::CartoonFilterParams& p, double) {
-         p.live_predictor = filter::LivePredictor::kAdaptiveFir;
+      {"adaptive FIR", [](filter::CartoonFilterParams& p,
+                          double) { p.live_predictor = filter::LivePredictor::kAdaptiveFir; }},
+      {"selected FIR", [](filter::CartoonFilterParams& p, double) {
+         p.live_predictor = filter::LivePredictor::kSelectedFir;
        }}};
   std::printf(
       "sigma %.3f s, A %.2f, support ±%.0f sigma; live lookahead 2 frames; "

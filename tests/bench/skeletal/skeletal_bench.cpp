@@ -1,5 +1,6 @@
 // Per-frame costs of the skeletal pipeline (docs/performance.md, "Skeletal"):
-//   filter: streaming LoG over a CMU frame (96 channels) vs re-running the direct convolution
+//   filter: streaming LoG over a CMU frame (96 channels), review and live with each predictor
+//           (argument 0 = review, 1 + LivePredictor = live), vs re-running the direct convolution
 //           over the whole clip for each new frame (what a naive live preview would do);
 //   solve:  prefactored sparse stretch solve, 31 joints, 5 constraints, vs a dense least-squares
 //           solve of the same problem from scratch per frame.
@@ -9,6 +10,7 @@
 
 #include <cmath>
 #include <random>
+#include <string>
 
 #include "core/filter/cartoon_filter.hpp"
 #include "core/filter/motion_filter.hpp"
@@ -23,12 +25,26 @@ constexpr double kRate = 120.0;
 constexpr int kChannels = 96;  // the CMU cgspeed BVH frame
 constexpr int kClipFrames = 484;
 
-filter::CartoonFilterParams filter_params(filter::FilterMode mode) {
+filter::CartoonFilterParams filter_params(
+    filter::FilterMode mode,
+    filter::LivePredictor predictor = filter::CartoonFilterParams{}.live_predictor) {
   filter::CartoonFilterParams p;
   p.sigma_s = 0.05;
   p.amplitude = 1.0;
   p.mode = mode;
+  p.live_predictor = predictor;
   return p;
+}
+
+// Benchmark argument: 0 = review, 1 + predictor = live with that predictor.
+filter::CartoonFilterParams params_for(std::int64_t arg) {
+  if (arg == 0) return filter_params(filter::FilterMode::kReview);
+  return filter_params(filter::FilterMode::kLive, static_cast<filter::LivePredictor>(arg - 1));
+}
+
+std::string label_for(std::int64_t arg) {
+  if (arg == 0) return "review";
+  return std::string("live, ") + filter::to_string(static_cast<filter::LivePredictor>(arg - 1));
 }
 
 Eigen::MatrixXd clip_samples(int frames, int channels) {
@@ -40,9 +56,8 @@ Eigen::MatrixXd clip_samples(int frames, int channels) {
 }
 
 void BM_FilterStreaming(benchmark::State& state) {
-  const auto mode = state.range(0) ? filter::FilterMode::kLive : filter::FilterMode::kReview;
   const Eigen::MatrixXd in = clip_samples(kClipFrames, kChannels);
-  filter::StreamingCartoonFilter f(kChannels, kRate, filter_params(mode));
+  filter::StreamingCartoonFilter f(kChannels, kRate, params_for(state.range(0)));
   std::vector<double> frame(kChannels), out(kChannels);
   int t = 0;
   for (auto _ : state) {
@@ -51,9 +66,10 @@ void BM_FilterStreaming(benchmark::State& state) {
     benchmark::DoNotOptimize(out.data());
     t = (t + 1) % kClipFrames;
   }
-  state.SetLabel(mode == filter::FilterMode::kLive ? "live" : "review");
+  state.SetLabel(label_for(state.range(0)));
 }
-BENCHMARK(BM_FilterStreaming)->Arg(0)->Arg(1);
+// review; live with kPolynomial, kOptimalFir, kAdaptiveFir.
+BENCHMARK(BM_FilterStreaming)->Arg(0)->Arg(1)->Arg(2)->Arg(3);
 
 // Baseline: every new frame re-filters the whole clip by direct convolution.
 void BM_FilterWholeClipPerFrame(benchmark::State& state) {
@@ -79,7 +95,7 @@ void BM_MotionFilterStreaming(benchmark::State& state) {
     sk.add_joint(hier.joint(j).name, hier.joint(j).parent, Eigen::Vector3d(0, 1, 0), ch);
   }
   const Eigen::MatrixXd in = clip_samples(kClipFrames, sk.channel_count());
-  filter::StreamingMotionFilter f(sk, kRate, filter_params(filter::FilterMode::kReview));
+  filter::StreamingMotionFilter f(sk, kRate, params_for(state.range(0)));
   std::vector<double> frame(static_cast<std::size_t>(sk.channel_count())), out(frame.size());
   int t = 0;
   for (auto _ : state) {
@@ -87,8 +103,9 @@ void BM_MotionFilterStreaming(benchmark::State& state) {
     benchmark::DoNotOptimize(f.push(frame, out));
     t = (t + 1) % kClipFrames;
   }
+  state.SetLabel(label_for(state.range(0)));
 }
-BENCHMARK(BM_MotionFilterStreaming);
+BENCHMARK(BM_MotionFilterStreaming)->Arg(0)->Arg(1)->Arg(2)->Arg(3);
 
 struct SolveSetup {
   motion::Skeleton skeleton = motion::skeleton_from_hierarchy(motion::cmu31_marker_set());
