@@ -68,8 +68,8 @@ void BM_FilterStreaming(benchmark::State& state) {
   }
   state.SetLabel(label_for(state.range(0)));
 }
-// review; live with kPolynomial, kOptimalFir, kAdaptiveFir.
-BENCHMARK(BM_FilterStreaming)->Arg(0)->Arg(1)->Arg(2)->Arg(3);
+// review; live with kPolynomial, kOptimalFir, kAdaptiveFir, kSelectedFir.
+BENCHMARK(BM_FilterStreaming)->Arg(0)->Arg(1)->Arg(2)->Arg(3)->Arg(4);
 
 // Baseline: every new frame re-filters the whole clip by direct convolution.
 void BM_FilterWholeClipPerFrame(benchmark::State& state) {
@@ -105,7 +105,7 @@ void BM_MotionFilterStreaming(benchmark::State& state) {
   }
   state.SetLabel(label_for(state.range(0)));
 }
-BENCHMARK(BM_MotionFilterStreaming)->Arg(0)->Arg(1)->Arg(2)->Arg(3);
+BENCHMARK(BM_MotionFilterStreaming)->Arg(0)->Arg(1)->Arg(2)->Arg(3)->Arg(4);
 
 struct SolveSetup {
   motion::Skeleton skeleton = motion::skeleton_from_hierarchy(motion::cmu31_marker_set());
