@@ -17,12 +17,41 @@
 //
 // Modes.
 // - kReview: the centred kernel above, lookahead L = ceil(support_sigmas·σ·rate) frames.
-// - kLive:   lookahead of `live_lookahead_frames` (≤ 2). Samples the centred kernel needs past
-//            the newest one are predicted by a least-squares polynomial through the last
-//            `live_fit_frames` known samples (a predictive extension), of degree
-//            `live_fit_degree`: a line adds no curvature of its own (its LoG is zero), a parabola
-//            carries the current curvature forward, which is what the LoG responds to; the rest
-//            of the kernel is unchanged. Live mode is exact on polynomials up to that degree.
+// - kLive:   lookahead of `live_lookahead_frames` a (≤ 2). The output is f(t) − Σ_o w[o]·f(t+o)
+//            for o ≤ a only; `live_predictor` says how w stands in for the centred kernel k:
+//   kPolynomial   the samples past t+a are predicted by a least-squares polynomial through the
+//                 last `live_fit_frames` samples (degree `live_fit_degree`: 1 = line, 2 = parabola)
+//                 and the centred kernel is applied; folded, a fixed causal FIR. Exact on
+//                 polynomials up to that degree. (The default before issue 14 item 6.)
+//   kOptimalFir   (default) w on offsets −H..a (H = `live_history_frames`, default L) minimises the
+//                 expected squared difference to the review output, E[(Σ (k − w)·f)²], for f a
+//                 Gaussian process with a Matérn covariance (`live_model_order`, time scale
+//                 `live_model_timescale_s`) plus white noise (`live_model_noise`, relative),
+//                 subject to Σ(k − w) = 0 and Σ o·(k − w) = 0: constants and ramps pass exactly, as
+//                 in review mode. One KKT solve when configured; the per-frame cost is the line's.
+//                 It is the Wiener (kriging) answer to "what of the review output can 2 frames of
+//                 future give": the predicted future is weighted down as far as the model finds it
+//                 uncertain. When the whole kernel fits in the lookahead (L ≤ a), w = k.
+//   kAdaptiveFir  the same FIR per channel, re-solved (channels in turn, each every
+//                 `live_adapt_refresh_s`) from the take's own velocity autocovariance: exponential
+//                 forgetting (`live_adapt_memory_s`), velocities winsorised at 4× their running RMS
+//                 (so a T-pose frame or a marker swap does not read as noise for the whole memory),
+//                 tapered to stay positive semi-definite, mixed with the model's autocorrelation
+//                 (`live_adapt_prior_s` seconds' worth) and loaded (`live_adapt_loading`). The
+//                 kOptimalFir taps until `live_adapt_warmup_s` of take has been seen.
+//   kSelectedFir  per channel, of a bank of kOptimalFir FIRs at model noise 1e-7 … 1e-2, the one
+//                 whose output has tracked the review output best (squared error, forgetting
+//                 `live_select_memory_s`); each frame's review output is known L frames later, so
+//                 the score uses only the past. Starts with the configured model's noise level.
+//            Every predictor uses only samples up to t+a. Before frame 0 the samples are the
+//            point reflection (any needed past the newest sample come from the polynomial); at
+//            the end of a stream (drain, fewer than a frames of future) the kOptimalFir taps for
+//            the lookahead actually left are used by every FIR predictor.
+//            The model parameters and the adaptive/selection memories were selected on three
+//            training clips only (tests/bench/skeletal/filter_modes.cpp --select); the live
+//            error on every clip is in docs/performance.md, "Filter modes". Per-frame cost for a
+//            96-channel frame (skeletal_bench): ~0.5 µs for the fixed FIRs, ~4.5–5 µs adaptive
+//            or selected.
 //
 // Batch and streaming forms share one per-frame routine and give identical output.
 #include <Eigen/Core>
@@ -56,9 +85,8 @@ struct CartoonFilterParams {
   double support_sigmas = 3.0;  // kernel truncated at ±support_sigmas·σ, in [1, 8]
   FilterMode mode = FilterMode::kReview;
   int live_lookahead_frames = 2;  // kLive only, 0..2
-  // kLive only: samples in the predictive fit (≥ 2), 0 = one σ's worth (at least 3), and the
-  // fit's degree (1 = line, 2 = parabola). The defaults did best overall on the real clips
-  // (docs/performance.md, "Filter modes").
+  // kLive, kPolynomial (and the boundary extension of the others): samples in the predictive fit
+  // (≥ 2), 0 = one σ's worth (at least 3), and the fit's degree (1 = line, 2 = parabola).
   int live_fit_frames = 0;
   int live_fit_degree = 1;
   LivePredictor live_predictor = LivePredictor::kOptimalFir;
@@ -131,7 +159,8 @@ class StreamingCartoonFilter {
   // are skipped (counted in skipped_frames()) so the delay drops at once; if it is longer,
   // push() returns false until the new lookahead has arrived. Output frame indices stay
   // increasing either way. History older than the window kept so far is held at its oldest
-  // sample.
+  // sample. What kAdaptiveFir / kSelectedFir have learnt restarts from the model (from the frames
+  // the window still holds).
   void set_params(const CartoonFilterParams& params);
   // Forgets the stream (the next push is frame 0 of a new one); keeps the parameters.
   void reset();

@@ -7,7 +7,10 @@
 // training clips only (kTraining below: one BVH and two C3D takes, three sources, 50–120 Hz) and
 // the point with the lowest mean ratio there; the library's defaults are that point. The table
 // reports every clip, the held-out ones marked.
-// Run: build-*/tests/bench/skeletal/toonstage_filter_modes [DATA_DIR] [--select]
+// --bounds also prints, per C3D clip, the best fixed causal+2 FIR fitted on the clip itself (an
+// in-sample bound for any fixed linear live filter), and the BVH clips' FK joint positions
+// filtered as position trajectories.
+// Run: build-*/tests/bench/skeletal/toonstage_filter_modes [DATA_DIR] [--select] [--bounds]
 //      (default ../shared/data)
 #include <algorithm>
 #include <cmath>
@@ -17,6 +20,8 @@
 #include <functional>
 #include <string>
 #include <vector>
+
+#include <Eigen/LU>
 
 #include "core/filter/cartoon_filter.hpp"
 #include "core/filter/motion_filter.hpp"
@@ -131,6 +136,49 @@ bool load(const fs::path& f, const filter::CartoonFilterParams& review, Clip& c)
   return true;
 }
 
+// The best fixed causal+2 FIR for one clip, fitted on that clip itself (so an optimistic,
+// in-sample bound for any fixed linear live filter): the kOptimalFir KKT with the clip's own
+// second-moment matrix of windows (centre sample removed) in place of the model's covariance,
+// history H frames; returns RMS(live − review) / RMS(review − original) over all channels.
+double fixed_fir_bound(const Eigen::MatrixXd& f, double rate, const filter::CartoonFilterParams& p,
+                       int hist) {
+  const int radius = filter::kernel_radius(p, rate);
+  const std::vector<double> kern = filter::log_kernel(p, rate);
+  const int lo = -std::max(hist, radius);
+  const int n = radius - lo + 1;
+  const auto frames = static_cast<int>(f.rows());
+  Eigen::MatrixXd s = Eigen::MatrixXd::Zero(n, n);
+  Eigen::VectorXd x(n);
+  for (int c = 0; c < f.cols(); ++c) {
+    for (int t = -lo; t + radius < frames; ++t) {
+      for (int j = 0; j < n; ++j) x[j] = f(t + lo + j, c) - f(t, c);
+      s.selfadjointView<Eigen::Lower>().rankUpdate(x);
+    }
+  }
+  s = s.selfadjointView<Eigen::Lower>();
+  Eigen::VectorXd k = Eigen::VectorXd::Zero(n);
+  for (int o = -radius; o <= radius; ++o) k[o - lo] = kern[static_cast<std::size_t>(o + radius)];
+  const int look = 2;
+  const int nw = hist + look + 1;
+  const int first = -hist - lo;
+  Eigen::MatrixXd kkt = Eigen::MatrixXd::Zero(nw + 2, nw + 2);
+  Eigen::VectorXd rhs = Eigen::VectorXd::Zero(nw + 2);
+  kkt.topLeftCorner(nw, nw) = s.block(first, first, nw, nw);
+  rhs.head(nw) = s.middleRows(first, nw) * k;
+  for (int r = 0; r < nw; ++r) {
+    kkt(nw, r) = kkt(r, nw) = 1.0;
+    kkt(nw + 1, r) = kkt(r, nw + 1) = r - hist;
+  }
+  for (int j = 0; j < n; ++j) {
+    rhs[nw] += k[j];
+    rhs[nw + 1] += (j + lo) * k[j];
+  }
+  const Eigen::VectorXd w = kkt.fullPivLu().solve(rhs).head(nw);
+  Eigen::VectorXd d = k;
+  for (int r = 0; r < nw; ++r) d[first + r] -= w[r];
+  return std::sqrt(d.dot(s * d) / k.dot(s * k));
+}
+
 double median(std::vector<double> v) {
   if (v.empty()) return 0.0;
   std::sort(v.begin(), v.end());
@@ -148,9 +196,12 @@ struct Variant {
 int main(int argc, char** argv) {
   fs::path data = "../shared/data";
   bool select = false;
+  bool bounds = false;
   for (int i = 1; i < argc; ++i) {
     if (std::strcmp(argv[i], "--select") == 0) {
       select = true;
+    } else if (std::strcmp(argv[i], "--bounds") == 0) {
+      bounds = true;
     } else {
       data = argv[i];
     }
@@ -184,6 +235,53 @@ int main(int argc, char** argv) {
       p.live_fit_frames = std::max(3, static_cast<int>(std::lround(fit_sigmas * p.sigma_s * rate)));
     };
   };
+
+  if (bounds) {
+    // (1) C3D: the in-sample bound for a fixed causal+2 FIR (history L, 2L, 4L).
+    std::printf(
+        "Fixed causal+2 FIR fitted on each C3D clip itself (in-sample bound)\n\n"
+        "| clip | H = L | H = 2L | H = 4L |\n|---|---|---|---|\n");
+    for (const Clip& c : clips) {
+      if (c.bvh) continue;
+      const int radius = filter::kernel_radius(review, c.rate);
+      std::printf("| %s |", c.label.c_str());
+      for (int m : {1, 2, 4})
+        std::printf(" %.3f |", fixed_fir_bound(c.traj, c.rate, review, m * radius));
+      std::printf("\n");
+    }
+    // (2) BVH: the FK joint positions filtered as position trajectories (as the C3D markers
+    // are), each predictor at its defaults.
+    std::printf(
+        "\nBVH joint positions (after FK of the unfiltered clip) filtered as positions\n\n"
+        "| clip | line | optimal FIR | adaptive FIR | selected FIR | in-sample bound, H = L |\n"
+        "|---|---|---|---|---|---|\n");
+    for (const Clip& c : clips) {
+      if (!c.bvh) continue;
+      Clip pc;
+      pc.file = c.file;
+      pc.label = c.label;
+      pc.rate = c.rate;
+      const Frames o = fk(c.motion);
+      pc.traj.resize(static_cast<Eigen::Index>(o.size()), 3 * o[0].rows());
+      for (std::size_t t = 0; t < o.size(); ++t) {
+        for (int j = 0; j < o[0].rows(); ++j) {
+          pc.traj.block<1, 3>(static_cast<Eigen::Index>(t), 3 * j) = o[t].row(j);
+        }
+      }
+      pc.skip = c.skip;
+      pc.review = pc.run(review);
+      pc.exaggeration = rms(pc.review, split(pc.traj), pc.skip);
+      std::printf("| %s |", pc.label.c_str());
+      for (auto pr : {filter::LivePredictor::kPolynomial, filter::LivePredictor::kOptimalFir,
+                      filter::LivePredictor::kAdaptiveFir, filter::LivePredictor::kSelectedFir}) {
+        filter::CartoonFilterParams p = live_base;
+        p.live_predictor = pr;
+        std::printf(" %.3f |", pc.ratio(p));
+      }
+      std::printf(" %.3f |\n", fixed_fir_bound(pc.traj, pc.rate, review, c.skip));
+    }
+    std::printf("\n");
+  }
 
   if (select) {
     std::printf("kOptimalFir grid on the training clips:");
@@ -315,8 +413,10 @@ int main(int argc, char** argv) {
   const std::vector<Variant> variants = {
       {"line, 1σ (before)", polynomial(1, 1.0)},
       {"parabola, 1σ", polynomial(2, 1.0)},
-      {"optimal FIR", [](filter::CartoonFilterParams& p,
-                         double) { p.live_predictor = filter::LivePredictor::kOptimalFir; }},
+      {"optimal FIR (default)",
+       [](filter::CartoonFilterParams& p, double) {
+         p.live_predictor = filter::LivePredictor::kOptimalFir;
+       }},
       {"adaptive FIR", [](filter::CartoonFilterParams& p,
                           double) { p.live_predictor = filter::LivePredictor::kAdaptiveFir; }},
       {"selected FIR", [](filter::CartoonFilterParams& p, double) {
