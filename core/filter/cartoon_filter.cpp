@@ -795,10 +795,12 @@ void StreamingCartoonFilter::configure() {
   work_ = std::make_shared<Work>();
   resolved_ = params_;
   resolved_.live_fit_frames = filter::live_fit_frames(params_, rate_hz_);
+  // Enough for the kernel, and for the adaptive predictors' catch-up after a parameter change
+  // (kAdaptiveFir reaches 2·(H+L)+2 frames back, kSelectedFir L+3·max(H, L)+2).
+  const int hist = filter::live_history_frames(params_, rate_hz_);
   const std::int64_t needed =
-      std::max(2 * radius_,
-               2 * (filter::live_history_frames(params_, rate_hz_) + radius_) + lookahead_) +
-      resolved_.live_fit_frames + 4;
+      std::max({2 * radius_, 2 * (hist + radius_) + 2, radius_ + 3 * std::max(hist, radius_) + 2}) +
+      lookahead_ + resolved_.live_fit_frames + 4;
   if (needed > capacity_) {
     // Grow the ring, keeping the frames it holds.
     std::vector<double> grown(static_cast<std::size_t>(needed * channels_));

@@ -83,7 +83,8 @@ TEST(CartoonFilter, ConstantsAndRampsUnchangedEverywhere) {
     const Eigen::MatrixXd out = cartoon_filter(in, 120.0, params(0.05, 2.0, mode));
     EXPECT_LT((out - in).cwiseAbs().maxCoeff(), 1e-9) << to_string(mode);
   }
-  for (auto predictor : {LivePredictor::kPolynomial, LivePredictor::kAdaptiveFir}) {
+  for (auto predictor :
+       {LivePredictor::kPolynomial, LivePredictor::kAdaptiveFir, LivePredictor::kSelectedFir}) {
     auto p = params(0.05, 2.0, FilterMode::kLive);
     p.live_predictor = predictor;
     const Eigen::MatrixXd out = cartoon_filter(in, 120.0, p);
@@ -357,6 +358,23 @@ TEST(LivePredictors, FiniteAndBoundedOnConstantStepTinyAndNoise) {
   }
 }
 
+TEST(LivePredictors, SelectedFirPicksTheLowNoiseModelOnACleanSignal) {
+  // A smooth, noise-free signal: the bank's low-noise FIRs extrapolate it better than the
+  // default model; the selection finds that from the past alone and beats the fixed FIR.
+  Eigen::MatrixXd in(1200, 1);
+  for (int i = 0; i < 1200; ++i) {
+    const double t = i / 120.0;
+    in(i, 0) = std::sin(2.0 * 3.14159265358979 * 0.7 * t) +
+               0.5 * std::sin(2.0 * 3.14159265358979 * 1.3 * t);
+  }
+  const auto review = cartoon_filter(in, 120.0, params(0.05, 1.0));
+  auto p = params(0.05, 1.0, FilterMode::kLive);
+  const double fixed = (cartoon_filter(in, 120.0, p) - review).block(600, 0, 550, 1).norm();
+  p.live_predictor = LivePredictor::kSelectedFir;
+  const double selected = (cartoon_filter(in, 120.0, p) - review).block(600, 0, 550, 1).norm();
+  EXPECT_LT(selected, 0.75 * fixed);
+}
+
 TEST(LivePredictors, AdaptiveFirLearnsASinusoidBetterThanTheFixedOne) {
   // A pure 2 Hz sinusoid is perfectly predictable from its own past: once the velocity
   // autocovariance has been learnt, the adaptive FIR tracks the review output much more closely
@@ -374,29 +392,31 @@ TEST(LivePredictors, AdaptiveFirLearnsASinusoidBetterThanTheFixedOne) {
   EXPECT_LT(adaptive, 0.1 * exaggeration);
 }
 
-TEST(StreamingCartoonFilter, SwitchingToTheAdaptivePredictorMidStream) {
-  const Eigen::MatrixXd in = random_walk(400, 3, 8);
-  StreamingCartoonFilter f(3, 120.0, params(0.05, 1.0));
-  std::vector<double> out(3);
-  std::int64_t last = -1;
-  for (int t = 0; t < 400; ++t) {
-    if (t == 150) {
-      auto p = params(0.05, 1.0, FilterMode::kLive);
-      p.live_predictor = LivePredictor::kAdaptiveFir;
-      f.set_params(p);
-    }
-    if (t == 300) f.set_params(params(0.05, 1.0, FilterMode::kLive));
-    const double frame[3] = {in(t, 0), in(t, 1), in(t, 2)};
-    if (f.push(frame, out)) {
-      EXPECT_GT(f.output_frame(), last);
-      last = f.output_frame();
-      for (double v : out) EXPECT_TRUE(std::isfinite(v));
-      if (t >= 150) {
-        EXPECT_EQ(f.output_frame(), t - 2);
+TEST(StreamingCartoonFilter, SwitchingToTheAdaptivePredictorsMidStream) {
+  for (auto predictor : {LivePredictor::kAdaptiveFir, LivePredictor::kSelectedFir}) {
+    const Eigen::MatrixXd in = random_walk(400, 3, 8);
+    StreamingCartoonFilter f(3, 120.0, params(0.05, 1.0));
+    std::vector<double> out(3);
+    std::int64_t last = -1;
+    for (int t = 0; t < 400; ++t) {
+      if (t == 150) {
+        auto p = params(0.05, 1.0, FilterMode::kLive);
+        p.live_predictor = predictor;
+        f.set_params(p);
+      }
+      if (t == 300) f.set_params(params(0.05, 1.0, FilterMode::kLive));
+      const double frame[3] = {in(t, 0), in(t, 1), in(t, 2)};
+      if (f.push(frame, out)) {
+        EXPECT_GT(f.output_frame(), last);
+        last = f.output_frame();
+        for (double v : out) EXPECT_TRUE(std::isfinite(v));
+        if (t >= 150) {
+          EXPECT_EQ(f.output_frame(), t - 2);
+        }
       }
     }
+    EXPECT_EQ(f.params().live_predictor, LivePredictor::kOptimalFir);
   }
-  EXPECT_EQ(f.params().live_predictor, LivePredictor::kOptimalFir);
 }
 
 TEST(CartoonFilterParams, LivePredictorFieldsValidated) {
