@@ -490,7 +490,7 @@ std::vector<std::pair<std::string, std::string>> restart_values(const DaemonConf
   add("pipeline.watchdog_stall_s", c.pipeline.watchdog_stall_s);
   add("pipeline.realtime_priority", c.pipeline.realtime_priority);
   add("surface.skinning", c.surface.skinning);
-  add("surface.cage_filter", c.surface.cage_filter);
+  add("surface.exaggeration", c.surface.exaggeration);
   add("surface.cage_resolution", c.surface.cage_resolution);
   add("render.width", c.render.width);
   add("render.height", c.render.height);
@@ -508,6 +508,10 @@ std::vector<std::pair<std::string, std::string>> restart_values(const DaemonConf
   add("osc.host", c.osc.host);
   add("osc.port", c.osc.port);
   add("osc.prefix", c.osc.prefix);
+  add("vmc.enabled", c.vmc.enabled);
+  add("vmc.host", c.vmc.host);
+  add("vmc.port", c.vmc.port);
+  add("stretch.edits", c.stretch.edits);
   const auto& r = c.recorder;
   add("recorder.directory", r.directory);
   add("recorder.autostart", r.autostart);

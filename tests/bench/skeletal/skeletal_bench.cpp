@@ -3,7 +3,12 @@
 //           (argument 0 = review, 1 + LivePredictor = live), vs re-running the direct convolution
 //           over the whole clip for each new frame (what a naive live preview would do);
 //   solve:  prefactored sparse stretch solve, 31 joints, 5 constraints, vs a dense least-squares
-//           solve of the same problem from scratch per frame.
+//           solve of the same problem from scratch per frame;
+//   pose path: the whole per-frame pose path of toonstaged at its defaults — markers of the
+//           CMU-31 set solved to joints (MarkerSolver), to a rotation for every joint
+//           (MarkerPoseSolver), then the stylizer (filter on rotations, FK, effector and
+//           elongation constraints, Laplacian solve) — and the stylizer alone on a skeletal
+//           (BVH) frame.
 // Run: build-*/tests/bench/skeletal/toonstage_skeletal_bench --benchmark_repetitions=5
 //      --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
@@ -15,6 +20,8 @@
 #include "core/filter/cartoon_filter.hpp"
 #include "core/filter/motion_filter.hpp"
 #include "core/motion/marker_set.hpp"
+#include "core/motion/marker_pose.hpp"
+#include "core/stretch/skeletal_stylizer.hpp"
 #include "core/stretch/stretch_solver.hpp"
 
 using namespace toonstage;
@@ -181,6 +188,68 @@ void BM_SolveDenseNormalLLT(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_SolveDenseNormalLLT);
+
+// A moving pose on the CMU set's rest skeleton, its virtual markers per frame.
+struct MarkerTake {
+  motion::MarkerSet set = motion::cmu31_marker_set();
+  motion::Skeleton hierarchy = motion::skeleton_from_hierarchy(set);
+  motion::MarkerBinding solve_binding = motion::bind_marker_set(set, hierarchy, 1.0);
+  motion::Skeleton rest = motion::MarkerPoseSolver(set, solve_binding).skeleton();
+  motion::MarkerBinding truth = motion::bind_marker_set(set, rest, 1.0);
+  std::vector<Eigen::MatrixX3d> markers;
+  std::vector<std::vector<double>> poses;
+  MarkerTake() {
+    for (int t = 0; t < kClipFrames; ++t) {
+      std::vector<double> f(static_cast<std::size_t>(rest.channel_count()), 0.0);
+      f[0] = 0.01 * t;
+      f[1] = 0.95 + 0.2 * std::sin(t * 0.05);
+      for (int j = 0; j < rest.size(); ++j)
+        for (int a = 0; a < 3; ++a)
+          f[static_cast<std::size_t>(rest.joint(j).first_channel + (j == 0 ? 3 : 0) + a)] =
+              25.0 * std::sin(t * 0.07 + j + a);
+      markers.push_back(motion::virtual_markers(truth, f));
+      poses.push_back(std::move(f));
+    }
+  }
+};
+
+void BM_PosePathFromMarkers(benchmark::State& state) {
+  static const MarkerTake take;
+  motion::MarkerSolver solver(take.solve_binding);
+  motion::MarkerPoseSolver poser(take.set, take.solve_binding);
+  stretch::SkeletalStylizer stylizer(poser.skeleton(), kRate);
+  std::vector<std::uint8_t> valid(static_cast<std::size_t>(take.markers[0].rows()), 1);
+  motion::JointSolution sol;
+  std::vector<double> pose(static_cast<std::size_t>(poser.skeleton().channel_count()), 0.0);
+  stretch::StylizedFrame out;
+  std::uint64_t calibration = poser.calibration_version();
+  std::int64_t t = 0;
+  for (auto _ : state) {
+    const auto& m = take.markers[static_cast<std::size_t>(t % kClipFrames)];
+    solver.solve(m, valid, sol);
+    poser.solve(m, valid, sol, pose);
+    if (poser.calibration_version() != calibration) {
+      calibration = poser.calibration_version();
+      stylizer.set_offsets(poser.skeleton());
+    }
+    benchmark::DoNotOptimize(stylizer.push(pose, t++, out));
+  }
+  state.counters["joints"] = poser.skeleton().size();
+  state.counters["markers"] = static_cast<double>(take.set.markers.size());
+}
+BENCHMARK(BM_PosePathFromMarkers)->Unit(benchmark::kMicrosecond);
+
+void BM_PosePathSkeletal(benchmark::State& state) {
+  static const MarkerTake take;
+  stretch::SkeletalStylizer stylizer(take.rest, kRate);
+  stretch::StylizedFrame out;
+  std::int64_t t = 0;
+  for (auto _ : state) {
+    const auto& p = take.poses[static_cast<std::size_t>(t % kClipFrames)];
+    benchmark::DoNotOptimize(stylizer.push(p, t++, out));
+  }
+}
+BENCHMARK(BM_PosePathSkeletal)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 
