@@ -437,15 +437,16 @@ void MarkerSolver::solve(const Eigen::MatrixX3d& markers, std::span<const std::u
   out.positions.setZero(nj, 3);
   out.rotations.assign(static_cast<std::size_t>(nj), Eigen::Matrix3d::Identity());
   out.state.assign(static_cast<std::size_t>(nj), JointState::kUnsolved);
-  std::vector<Eigen::Vector3d> o;
-  std::vector<Eigen::Vector3d> x;
-  std::vector<double> w;
+  std::vector<Eigen::Vector3d>& o = o_;
+  std::vector<Eigen::Vector3d>& x = x_;
+  std::vector<double>& w = w_;
   for (std::size_t si = 0; si < b_.solve.size(); ++si) {
     const auto& s = b_.solve[si];
     o.clear();
     x.clear();
     w.clear();
-    std::vector<std::size_t> present;
+    std::vector<std::size_t>& present = present_;  // scratch: no allocation per frame
+    present.clear();
     for (std::size_t k = 0; k < s.markers.size(); ++k) {
       const int m = s.markers[k];
       if (!valid[static_cast<std::size_t>(m)] || !markers.row(m).allFinite()) continue;

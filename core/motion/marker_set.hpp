@@ -172,6 +172,10 @@ class MarkerSolver {
   std::vector<Eigen::Matrix3d> last_rot_;
   std::vector<int> gap_;
   std::vector<bool> have_;
+  // Per-frame scratch, kept so a frame allocates nothing.
+  std::vector<Eigen::Vector3d> o_, x_;
+  std::vector<double> w_;
+  std::vector<std::size_t> present_;
 };
 
 // Whole-clip solve with bounded-gap interpolation. markers[t] is #markers by 3, valid[t] flags.

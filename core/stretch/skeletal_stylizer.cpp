@@ -198,7 +198,10 @@ bool SkeletalStylizer::take_ready(StylizedFrame& out) {
 bool SkeletalStylizer::push(std::span<const double> pose, std::int64_t frame, StylizedFrame& out) {
   if (pose.size() != static_cast<std::size_t>(skeleton_.channel_count()))
     throw std::invalid_argument("stylizer: pose has the wrong number of channels");
-  Pending p{frame, motion::joint_positions(skeleton_, pose)};
+  motion::forward_kinematics(skeleton_, pose, global_);  // scratch reused: no allocation
+  Pending p{frame, Eigen::MatrixX3d(skeleton_.size(), 3)};
+  for (int j = 0; j < skeleton_.size(); ++j)
+    p.original.row(j) = global_[static_cast<std::size_t>(j)].translation().transpose();
   for (std::size_t k = 0; k < effectors_.size(); ++k)
     for (int a = 0; a < 3; ++a)
       effector_in_[3 * k + static_cast<std::size_t>(a)] = p.original(effectors_[k], a);
@@ -251,9 +254,14 @@ bool SkeletalStylizer::emit_filtered(StylizedFrame& f) {
   f.filtered.resize(n, 3);
   f.rotations.resize(static_cast<std::size_t>(n));
   for (int j = 0; j < n; ++j) {
-    f.filtered.row(j) = global_[static_cast<std::size_t>(j)].translation().transpose();
-    f.rotations[static_cast<std::size_t>(j)] =
-        Eigen::Quaterniond(motion::local_transform(skeleton_, j, f.channels).linear());
+    const auto ju = static_cast<std::size_t>(j);
+    f.filtered.row(j) = global_[ju].translation().transpose();
+    // The local rotation from the global ones FK just made (no second pass over the channels).
+    const int p = skeleton_.joint(j).parent;
+    f.rotations[ju] = Eigen::Quaterniond(
+        p < 0 ? Eigen::Matrix3d(global_[ju].linear())
+              : Eigen::Matrix3d(global_[static_cast<std::size_t>(p)].linear().transpose() *
+                                global_[ju].linear()));
   }
   solve(f);
   return true;

@@ -19,8 +19,8 @@
 
 #include "core/filter/cartoon_filter.hpp"
 #include "core/filter/motion_filter.hpp"
-#include "core/motion/marker_set.hpp"
 #include "core/motion/marker_pose.hpp"
+#include "core/motion/marker_set.hpp"
 #include "core/stretch/skeletal_stylizer.hpp"
 #include "core/stretch/stretch_solver.hpp"
 
@@ -238,6 +238,33 @@ void BM_PosePathFromMarkers(benchmark::State& state) {
   state.counters["markers"] = static_cast<double>(take.set.markers.size());
 }
 BENCHMARK(BM_PosePathFromMarkers)->Unit(benchmark::kMicrosecond);
+
+// Its two solve steps alone: markers -> joint positions, and joint positions -> rotations.
+void BM_PoseSolveSteps(benchmark::State& state) {
+  static const MarkerTake take;
+  motion::MarkerSolver solver(take.solve_binding);
+  motion::MarkerPoseSolver poser(take.set, take.solve_binding);
+  std::vector<std::uint8_t> valid(static_cast<std::size_t>(take.markers[0].rows()), 1);
+  std::vector<motion::JointSolution> sols(kClipFrames);
+  for (int t = 0; t < kClipFrames; ++t)
+    solver.solve(take.markers[static_cast<std::size_t>(t)], valid,
+                 sols[static_cast<std::size_t>(t)]);
+  std::vector<double> pose(static_cast<std::size_t>(poser.skeleton().channel_count()), 0.0);
+  motion::JointSolution sol;
+  std::int64_t t = 0;
+  for (auto _ : state) {
+    const auto k = static_cast<std::size_t>(t++ % kClipFrames);
+    if (state.range(0) == 0) {
+      solver.solve(take.markers[k], valid, sol);
+      benchmark::DoNotOptimize(sol.positions.data());
+    } else {
+      poser.solve(take.markers[k], valid, sols[k], pose);
+      benchmark::DoNotOptimize(pose.data());
+    }
+  }
+  state.SetLabel(state.range(0) == 0 ? "MarkerSolver" : "MarkerPoseSolver");
+}
+BENCHMARK(BM_PoseSolveSteps)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 
 void BM_PosePathSkeletal(benchmark::State& state) {
   static const MarkerTake take;
