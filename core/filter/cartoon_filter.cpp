@@ -88,7 +88,9 @@ void validate(const CartoonFilterParams& p, double rate_hz) {
 
 int kernel_radius(const CartoonFilterParams& p, double rate_hz) {
   validate(p, rate_hz);
-  return std::max(1, static_cast<int>(std::ceil(p.support_sigmas * p.sigma_s * rate_hz - 1e-9)));
+  // A thousandth of a frame of slack: BVH files round Frame Time (CMU's .0083333 is 120.0005 Hz),
+  // and 3σ at that rate must still be the 18 frames it is at 120 Hz, not 19.
+  return std::max(1, static_cast<int>(std::ceil(p.support_sigmas * p.sigma_s * rate_hz - 1e-3)));
 }
 
 int live_fit_frames(const CartoonFilterParams& p, double rate_hz) {

@@ -1,4 +1,4 @@
-// Live vs review cartoon filter on the real clips of ../shared/data: per clip, the RMS joint (or
+// Live vs review cartoon filter on the real clips of tests/data: per clip, the RMS joint (or
 // marker) position difference between live and review output, relative to the review mode's own
 // exaggeration (RMS of review − original), and the delay each mode adds. Prints a Markdown table
 // (docs/performance.md, "Filter modes"), one column per live predictor.
@@ -11,7 +11,7 @@
 // in-sample bound for any fixed linear live filter), and the BVH clips' FK joint positions
 // filtered as position trajectories.
 // Run: build-*/tests/bench/skeletal/toonstage_filter_modes [DATA_DIR] [--select] [--bounds]
-//      (default ../shared/data)
+//      (default tests/data)
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -194,7 +194,7 @@ struct Variant {
 }  // namespace
 
 int main(int argc, char** argv) {
-  fs::path data = "../shared/data";
+  fs::path data = "tests/data";
   bool select = false;
   bool bounds = false;
   for (int i = 1; i < argc; ++i) {
