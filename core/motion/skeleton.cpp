@@ -109,8 +109,17 @@ Eigen::Vector3d euler_nearest(const Eigen::Matrix3d& R, const int axes[3],
 }
 
 Eigen::Matrix3d axis_rotation(int axis, double degrees) {
+  // The elementary rotation written out (one sine and cosine): FK calls this three times per
+  // joint and frame, and the general axis-angle formula cost most of an FK pass.
   const double r = degrees * std::numbers::pi / 180.0;
-  return Eigen::AngleAxisd(r, Eigen::Vector3d::Unit(axis)).toRotationMatrix();
+  const double s = std::sin(r), c = std::cos(r);
+  Eigen::Matrix3d m;
+  switch (axis) {
+    case 0: m << 1, 0, 0, 0, c, -s, 0, s, c; break;
+    case 1: m << c, 0, s, 0, 1, 0, -s, 0, c; break;
+    default: m << c, -s, 0, s, c, 0, 0, 0, 1; break;
+  }
+  return m;
 }
 
 Eigen::Affine3d local_transform(const Skeleton& skeleton, int j, std::span<const double> frame) {

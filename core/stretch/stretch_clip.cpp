@@ -160,7 +160,7 @@ MarkerStretch stretch_markers(const motion::C3dFile& c, const motion::MarkerSet&
   const motion::MarkerCoverage coverage = motion::marker_coverage(set, index);
   out.matched_labels = coverage.found;
   if (!coverage.usable(set)) {
-    throw Error("stretch: " + motion::describe_coverage(set, coverage, c.labels.size()) +
+    throw Error(motion::describe_coverage(set, coverage, c.labels.size()) +
                 ". Write a marker set for these labels (the format: config/marker-sets/"
                 "cmu-31.yaml) and pass it with --marker-set");
   }
