@@ -270,6 +270,7 @@ int run_daemon(const DaemonOptions& options) {
   auto last_snapshot = steady_clock::now();
   auto last_status = steady_clock::now();
   auto last_watchdog = steady_clock::now();
+  bool reported_wedged = false;
   int exit_code = 0;
   while (true) {
     timespec timeout{0, 100'000'000};
@@ -306,11 +307,18 @@ int run_daemon(const DaemonOptions& options) {
     const auto now = steady_clock::now();
     const stage::Nanos mono = stage::monotonic_now_ns();
     const bool flowing = pipeline.last_output_ns() > 0 && mono - pipeline.last_output_ns() < stall;
-    // Fed only while frames flow: a wedged pipeline gets the daemon restarted.
-    if (notifier.watchdog_usec() > 0 && flowing && now - last_watchdog >= watchdog_period) {
+    // Fed while every stage thread turns its loop: a wedged thread gets the daemon restarted,
+    // a stage without input (a hub unplugged, a playback that ended) does not.
+    const std::string wedged = pipeline.stalled_thread(stall);
+    if (notifier.watchdog_usec() > 0 && wedged.empty() && now - last_watchdog >= watchdog_period) {
       notifier.watchdog();
       last_watchdog = now;
     }
+    if (!wedged.empty() && !reported_wedged) {
+      logger->error("{} has not turned for {:.1f} s: the watchdog is no longer fed", wedged,
+                    config.pipeline.watchdog_stall_s);
+    }
+    reported_wedged = !wedged.empty();
     recorder.poll();
     if (now - last_snapshot >= seconds(2)) {
       last_snapshot = now;
@@ -320,9 +328,11 @@ int run_daemon(const DaemonOptions& options) {
     if (now - last_status >= seconds(5)) {
       last_status = now;
       const auto a = pipeline.stage_summary("added_latency");
-      notifier.status((flowing ? "streaming" : "stalled") + std::string("; ") +
-                      std::to_string(pipeline.poses_out()) + " poses, added latency p99 " +
-                      std::to_string(a.p99_ms) + " ms, drops " +
+      notifier.status((!wedged.empty() ? wedged + " wedged"
+                       : flowing       ? "streaming"
+                                       : "waiting for markers") +
+                      std::string("; ") + std::to_string(pipeline.poses_out()) +
+                      " poses, added latency p99 " + std::to_string(a.p99_ms) + " ms, drops " +
                       std::to_string(pipeline.total_drops()));
     }
   }

@@ -6,6 +6,7 @@
 #include <pthread.h>
 
 #include <algorithm>
+#include <array>
 #include <condition_variable>
 #include <deque>
 #include <optional>
@@ -88,6 +89,26 @@ render::ToonMap toon_map_of(const LiveParams& p) {
   return render::make_toon_map(rgb, "config");
 }
 
+// A stage thread's last loop turn (CLOCK_MONOTONIC), and whether it has ended.
+struct Heartbeat {
+  const char* name = "";
+  std::atomic<Nanos> at{0};
+  std::atomic<bool> done{false};
+};
+
+// Marks a stage thread alive from its start to its end (its loop stores the turns).
+struct Beat {
+  Heartbeat& h;
+  Beat(Heartbeat& heartbeat, const char* name) : h(heartbeat) {
+    h.name = name;
+    h.done.store(false);
+    h.at.store(monotonic_now_ns());
+  }
+  ~Beat() { h.done.store(true); }
+  Beat(const Beat&) = delete;
+  Beat& operator=(const Beat&) = delete;
+};
+
 // Harness and end-of-stream only: waits for room instead of dropping (the live path never
 // waits, it drops the oldest and counts).
 template <typename Q, typename T>
@@ -141,6 +162,9 @@ struct Pipeline::Impl {
   mutable std::mutex rho_mutex;
   std::shared_ptr<const Eigen::MatrixXf> rho;
   std::string renderer_name = "none";
+  // Each stage thread's last loop turn: the watchdog is fed while every running thread turns,
+  // whether or not input flows (a wedged thread stops it, no input does not).
+  std::array<Heartbeat, 5> heartbeats;
   std::atomic<int> finished_threads{0};
   int thread_count = 0;
   // The render thread's EGL set-up takes ~1 s on llvmpipe; the devices start after it so that
@@ -331,8 +355,18 @@ bool Pipeline::finished() const {
 // tens of microseconds a frame; a thread hand-off between them cost up to ~2 ms at p99 on a busy
 // 2-core VM (a woken thread waits for a core), which is most of the latency the daemon adds
 // (docs/performance.md, Latency). The costly stages keep their own threads and queues.
+std::string Pipeline::stalled_thread(stage::Nanos limit) const {
+  const Nanos now = monotonic_now_ns();
+  for (const auto& h : impl_->heartbeats) {
+    const Nanos at = h.at.load(std::memory_order_relaxed);
+    if (at > 0 && !h.done.load() && now - at > limit) return h.name;
+  }
+  return {};
+}
+
 void Pipeline::run_pose() {
   pthread_setname_np(pthread_self(), "ts-pose");  // top -H, gdb, /proc/PID/task
+  Beat beat(impl_->heartbeats[0], "ts-pose");
   if (options_.realtime) {  // the as-fast-as-possible harness must not hog a core
     const int prio = latency_critical_priority();
     switch (make_thread_latency_critical(prio)) {
@@ -459,6 +493,7 @@ void Pipeline::run_pose() {
   };
 
   while (!stopping_) {
+    impl_->heartbeats[0].at.store(monotonic_now_ns(), std::memory_order_relaxed);
     auto item = impl_->q_ingest.pop(20ms);
     const Nanos now = monotonic_now_ns();
     // The pose first: the colour branch's bookkeeping waits until this frame's pose is out.
@@ -537,6 +572,7 @@ void Pipeline::run_pose() {
 
 void Pipeline::run_surface() {
   pthread_setname_np(pthread_self(), "ts-surface");  // top -H, gdb, /proc/PID/task
+  Beat beat(impl_->heartbeats[1], "ts-surface");
   auto logger = log::get("pipeline");
   const auto& perf = impl_->performer;
   surface::SkinningOptions so;
@@ -603,6 +639,7 @@ void Pipeline::run_surface() {
     impl_->q_render.push(std::move(job));
   };
   while (true) {
+    impl_->heartbeats[1].at.store(monotonic_now_ns(), std::memory_order_relaxed);
     auto item = impl_->q_surface.pop(200ms);
     if (!item) {
       if (impl_->q_surface.closed()) break;
@@ -657,6 +694,7 @@ void Pipeline::run_surface() {
 // rho is the running mean, smoothed by diffusion-contraction and handed to the render branch.
 void Pipeline::run_colour() {
   pthread_setname_np(pthread_self(), "ts-colour");  // top -H, gdb, /proc/PID/task
+  Beat beat(impl_->heartbeats[2], "ts-colour");
   auto logger = log::get("colour");
   set_thread_niceness(kBestEffortNiceness);
   const auto& perf = impl_->performer;
@@ -676,6 +714,7 @@ void Pipeline::run_colour() {
   // from the visibility maps of every frame.
   const surface::Closure closure = surface::closure(perf.mesh.V, perf.mesh.F);
   while (true) {
+    impl_->heartbeats[2].at.store(monotonic_now_ns(), std::memory_order_relaxed);
     auto item = impl_->q_colour.pop(200ms);
     if (!item) {
       if (impl_->q_colour.closed()) break;
@@ -731,6 +770,7 @@ void Pipeline::run_colour() {
 
 void Pipeline::run_render() {
   pthread_setname_np(pthread_self(), "ts-render");  // top -H, gdb, /proc/PID/task
+  Beat beat(impl_->heartbeats[3], "ts-render");
   auto logger = log::get("render");
   set_thread_niceness(kBestEffortNiceness);  // before the EGL context: llvmpipe inherits it
   const int W = config_.render.width, H = config_.render.height;
@@ -765,6 +805,7 @@ void Pipeline::run_render() {
   std::vector<unsigned char> buf;
   cv::Mat frame;
   while (true) {
+    impl_->heartbeats[3].at.store(monotonic_now_ns(), std::memory_order_relaxed);
     auto item = impl_->q_render.pop(200ms);
     if (!item) {
       if (impl_->q_render.closed()) break;
@@ -825,7 +866,9 @@ void Pipeline::run_render() {
 
 void Pipeline::run_toon_output() {
   pthread_setname_np(pthread_self(), "ts-toon-out");  // top -H, gdb, /proc/PID/task
+  Beat beat(impl_->heartbeats[4], "ts-toon-out");
   while (true) {
+    impl_->heartbeats[4].at.store(monotonic_now_ns(), std::memory_order_relaxed);
     auto item = impl_->q_toon.pop(200ms);
     if (!item) {
       if (impl_->q_toon.closed()) break;
@@ -922,7 +965,11 @@ nlohmann::json Pipeline::status() const {
   nlohmann::json j;
   const Nanos now = monotonic_now_ns();
   const bool flowing = last_output_ns_ > 0 && now - last_output_ns_ < 1'000'000'000;
-  j["state"] = !running_ ? "stopped" : flowing ? "running" : "starting";
+  // "waiting for markers": running, poses came and stopped (a hub unplugged, a playback ended).
+  j["state"] = !running_        ? "stopped"
+               : flowing        ? "running"
+               : poses_out_ > 0 ? "waiting for markers"
+                                : "starting";
   j["lookahead_ms"] = lookahead_s_.load() * 1e3;
   j["lookahead_frames"] = static_cast<int>(lookahead_s_.load() * impl_->rate_hz + 0.5);
   j["marker_rate_hz"] = impl_->rate_hz;

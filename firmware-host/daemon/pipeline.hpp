@@ -102,6 +102,9 @@ class Pipeline {
   nlohmann::json status() const;
   std::string metrics() const;  // Prometheus text
   stage::Nanos last_output_ns() const { return last_output_ns_.load(); }
+  // The name of a running stage thread that has not turned its loop for `limit` ns (wedged),
+  // or "" when every one is alive. Input need not flow: an idle thread still turns.
+  std::string stalled_thread(stage::Nanos limit) const;
   std::uint64_t poses_out() const { return poses_out_.load(); }
   std::uint64_t toon_frames_out() const { return toon_out_.load(); }
   // The newest toon frame (JPEG), or null.

@@ -5,6 +5,8 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include <sys/un.h>
+
 #include <cstdlib>
 #include <map>
 #include <regex>
@@ -489,6 +491,56 @@ TEST(E2E, TheDaemonOnACmuClipGivesWhatTheCliWrites) {
     SCOPED_TRACE(clip);
     expect_daemon_equals_cli(*f);
   }
+}
+
+// The systemd watchdog is fed from the stage threads' own turns: a playback that ended (no input)
+// keeps the daemon alive and says it waits for markers. A listener on NOTIFY_SOCKET, as systemd.
+TEST(E2E, TheWatchdogIsFedWhenInputStops) {
+  const auto f = test::shared_data_file("bvh/bvh_test1.bvh");  // 75 frames at 30 Hz: 2.5 s
+  if (!f) GTEST_SKIP() << test::skip_reason();
+  test::TempDir dir("notify");
+  const fs::path sock_path = dir.path() / "notify.sock";
+  const int sock = ::socket(AF_UNIX, SOCK_DGRAM | SOCK_NONBLOCK, 0);
+  ASSERT_GE(sock, 0);
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  std::snprintf(addr.sun_path, sizeof addr.sun_path, "%s", sock_path.c_str());
+  ASSERT_EQ(::bind(sock, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0);
+  StageOptions o;
+  o.markers = "{backend: bvh-playback, file: \"" + f->string() + "\", loop: false}";
+  o.cameras = false;
+  o.extra = "pipeline: {watchdog_stall_s: 1.0}\n";
+  ::setenv("NOTIFY_SOCKET", sock_path.c_str(), 1);
+  ::setenv("WATCHDOG_USEC", "1000000", 1);  // fed every 0.5 s
+  Daemon d(o);
+  ::unsetenv("NOTIFY_SOCKET");
+  ::unsetenv("WATCHDOG_USEC");
+  ASSERT_TRUE(d.ready()) << d.child().log();
+  ASSERT_TRUE(d.wait_poses(75)) << d.child().log();
+  const auto end = std::chrono::steady_clock::now();
+  std::vector<std::pair<double, std::string>> got;  // seconds after the clip's end, datagram
+  while (std::chrono::steady_clock::now() - end < 6500ms) {
+    char buf[512];
+    const ssize_t n = ::recv(sock, buf, sizeof buf, 0);
+    if (n > 0) {
+      got.emplace_back(
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - end).count(),
+          std::string(buf, static_cast<std::size_t>(n)));
+    } else {
+      std::this_thread::sleep_for(20ms);
+    }
+  }
+  ::close(sock);
+  int late_watchdogs = 0;
+  bool waiting = false;
+  for (const auto& [t, m] : got) {
+    if (m == "WATCHDOG=1" && t > 2.0) ++late_watchdogs;
+    if (m.find("STATUS=waiting for markers") != std::string::npos) waiting = true;
+  }
+  EXPECT_GE(late_watchdogs, 6) << "the watchdog starved once the input stopped";
+  EXPECT_TRUE(waiting) << "STATUS= never said the daemon waits for markers";
+  EXPECT_EQ(d.get_json("/api/status")["state"], "waiting for markers");
+  EXPECT_FALSE(d.child().wait(0s).has_value()) << "the daemon stopped";
 }
 
 TEST(E2E, PlaysABvhClipAtItsOwnRate) {
