@@ -38,7 +38,8 @@ toonstage_library(toonstage_host
        toonstage_core_stretch toonstage_core_surface toonstage_core_appearance
        toonstage_core_render toonstage_sim yaml-cpp
        nlohmann_json::nlohmann_json Threads::Threads opencv_core opencv_imgcodecs opencv_videoio
-  PRIVATE_DEPS ZLIB::ZLIB PkgConfig::HTTPLIB PkgConfig::LIBLO PkgConfig::LIBSYSTEMD)
+  PRIVATE_DEPS toonstage_drivers_surfaces ZLIB::ZLIB PkgConfig::HTTPLIB PkgConfig::LIBLO
+               PkgConfig::LIBSYSTEMD)
 
 toonstage_executable(toonstaged
   SOURCES main.cpp

@@ -337,6 +337,21 @@ DaemonConfig parse_config(const std::string& text, const std::string& file,
   auto& su = s.at("surface");
   c.surface.skinning = su.choice("skinning", c.surface.skinning, {"lbs", "dqs"});
   c.surface.exaggeration = su.choice("exaggeration", c.surface.exaggeration, {"none", "cage"});
+  {
+    auto src = su.section("source");
+    auto& s = c.surface.source;
+    s.backend = src.choice("backend", s.backend, {"none", "surface-playback"});
+    s.folder = src.string("folder", s.folder);
+    s.rate_hz = src.number("rate_hz", s.rate_hz, 0.0, 1000.0);
+    s.loop = src.boolean("loop", s.loop);
+    s.metres_per_unit = src.number("metres_per_unit", s.metres_per_unit, 1e-6, 1e6);
+    if (s.backend == "surface-playback" && s.folder.empty())
+      src.fail("folder", "surface-playback needs the folder of OBJ/PLY frames");
+    std::error_code ec;
+    if (!base_dir.empty() && !s.folder.empty() &&
+        !std::filesystem::is_directory(c.resolve(s.folder), ec))
+      src.fail("folder", "no such folder: " + c.resolve(s.folder).string());
+  }
   c.surface.cage_resolution =
       static_cast<int>(su.integer("cage_resolution", c.surface.cage_resolution, 8, 96));
 
@@ -491,6 +506,11 @@ std::vector<std::pair<std::string, std::string>> restart_values(const DaemonConf
   add("pipeline.realtime_priority", c.pipeline.realtime_priority);
   add("surface.skinning", c.surface.skinning);
   add("surface.exaggeration", c.surface.exaggeration);
+  add("surface.source.backend", c.surface.source.backend);
+  add("surface.source.folder", c.surface.source.folder);
+  add("surface.source.rate_hz", c.surface.source.rate_hz);
+  add("surface.source.loop", c.surface.source.loop);
+  add("surface.source.metres_per_unit", c.surface.source.metres_per_unit);
   add("surface.cage_resolution", c.surface.cage_resolution);
   add("render.width", c.render.width);
   add("render.height", c.render.height);

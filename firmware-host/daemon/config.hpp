@@ -121,6 +121,15 @@ struct SurfaceConfig {
   // skeleton, the LoG runs once, on the poses) or cage (the LoG on cage-handle trajectories of
   // the surface skinned from the captured, unstylized skeleton: the alternative, never stacked).
   std::string exaggeration = "none";
+  // A dense captured surface (§4's input) for the toon view instead of the skinned template;
+  // the cage filter then always runs on it (it is that capture's exaggeration).
+  struct Source {
+    std::string backend = "none";  // none | surface-playback
+    std::string folder;            // surface-playback: a folder of OBJ/PLY frames
+    double rate_hz = 0.0;          // 0: the folder's sequence.json
+    bool loop = true;
+    double metres_per_unit = 1.0;
+  } source;
   int cage_resolution = 24;  // grid cells along the longest axis for harmonic coordinates
 };
 

@@ -134,6 +134,9 @@ struct Pipeline::Impl {
   BoundedQueue<std::shared_ptr<const stage::CameraFrame>> q_cameras;
   BoundedQueue<RenderPtr> q_surface, q_render, q_toon;
   BoundedQueue<std::shared_ptr<ColourJob>> q_colour;
+  // A dense surface source's frames (surface.source), for ts-surface's capture mode.
+  BoundedQueue<std::shared_ptr<const drivers::SurfaceFrame>> q_capture{8};
+  bool surface_capture = false;  // a surface source drives the toon view
   std::map<std::string, std::unique_ptr<LatencyStats>> stage_stats;
   LatencyStats capture_to_sent{4096}, added_latency{4096}, toon_capture_to_sent{1024};
   // From the marker packet's host receipt to the pose sent, minus L: what the daemon itself adds
@@ -254,6 +257,7 @@ Status Pipeline::start() {
       PoseLatency{&impl_->capture_to_sent, &impl_->added_latency, &impl_->receipt_added});
   impl_->joints = impl_->pose_out->joints();
   impl_->cage_exaggeration = config_.surface.exaggeration == "cage";
+  impl_->surface_capture = impl_->devices->surface_source() != nullptr;
 
   // The template character: the procedural performer (skinning, colour and render).
   if (options_.render) {
@@ -294,7 +298,11 @@ Status Pipeline::start() {
   }
   threads_.emplace_back([this] { run_pose(); });
   if (options_.render) {
-    threads_.emplace_back([this] { run_surface(); });
+    if (impl_->surface_capture) {
+      threads_.emplace_back([this] { run_surface_capture(); });
+    } else {
+      threads_.emplace_back([this] { run_surface(); });
+    }
     threads_.emplace_back([this] { run_colour(); });
     threads_.emplace_back([this] { run_toon_output(); });
   }
@@ -319,6 +327,9 @@ Status Pipeline::start() {
     impl_->camera_frames.fetch_add(1, std::memory_order_relaxed);
     impl_->q_cameras.push(std::move(f));  // never waits: colour only
   };
+  cb.surface = [this](std::shared_ptr<const drivers::SurfaceFrame> f) {
+    impl_->q_capture.push(std::move(f));  // never waits: the oldest goes when the thread lags
+  };
   cb.sync = [this](const stage::SyncPulse& p) {
     impl_->sync_pulses.fetch_add(1, std::memory_order_relaxed);
     impl_->q_ingest.push({nullptr, nullptr, p});
@@ -340,6 +351,7 @@ void Pipeline::stop() {
   impl_->q_cameras.close();
   for (auto* q : {&impl_->q_surface, &impl_->q_render, &impl_->q_toon}) q->close();
   impl_->q_colour.close();
+  impl_->q_capture.close();
   for (auto& t : threads_) t.join();
   threads_.clear();
   log::get("pipeline")
@@ -404,7 +416,8 @@ void Pipeline::run_pose() {
           2e9 / std::max(1.0, config_.cameras.empty() ? 30.0 : config_.cameras.front().fps)));
   colour_opt.max_camera_buffer = 4;  // images: a few per camera are enough to match
   stage::Synchroniser colour_sync(colour_opt);
-  const bool colour = options_.render && !camera_ids.empty();
+  // The video colour is projected onto the template; a captured surface brings its own.
+  const bool colour = options_.render && !camera_ids.empty() && !impl_->surface_capture;
   // The captured poses (metres, and the root's rotation) by marker sequence, until the colour
   // synchroniser emits their instant.
   std::deque<std::pair<std::uint64_t, std::pair<Eigen::MatrixX3d, Eigen::Matrix3d>>> recent;
@@ -424,7 +437,7 @@ void Pipeline::run_pose() {
     last_output_ns_.store(monotonic_now_ns());
     poses_out_.fetch_add(1, std::memory_order_relaxed);
     lookahead_s_.store(f->lookahead_s);
-    if (!options_.render) return;
+    if (!options_.render || impl_->surface_capture) return;
     auto job = std::make_shared<RenderJob>();
     job->index = f->index;
     job->stamps = f->stamps;
@@ -689,6 +702,108 @@ void Pipeline::run_surface() {
   impl_->finished_threads.fetch_add(1);
 }
 
+// A dense captured surface (paper §4.1, surface.source): the sequence is bound once to a box cage
+// around its first frame with harmonic coordinates, and the LoG runs on the handle trajectories
+// at the source's rate, as `toonstage cage-filter` does to a folder: the toon view shows the
+// exaggerated capture, its lookahead is the cage filter's.
+void Pipeline::run_surface_capture() {
+  pthread_setname_np(pthread_self(), "ts-surface");  // top -H, gdb, /proc/PID/task
+  Beat beat(impl_->heartbeats[1], "ts-surface");
+  auto logger = log::get("pipeline");
+  const drivers::SurfaceSource& source = *impl_->devices->surface_source();
+  const double rate = source.rate_hz();
+  const double scale = source.metres_per_unit();
+  std::unique_ptr<surface::CageFilter> cage_filter;
+  std::uint64_t version = ~0ull;
+  const Nanos render_period =
+      static_cast<Nanos>(1e9 / std::max(1.0, std::min(config_.render.fps, rate)));
+  Nanos next_render = 0;
+  std::deque<RenderPtr> pending;  // frames inside the cage filter's window
+  std::int64_t pushed = 0;
+  Eigen::MatrixXd V, V_out;
+  bool failed = false;
+  while (true) {
+    impl_->heartbeats[1].at.store(monotonic_now_ns(), std::memory_order_relaxed);
+    auto item = impl_->q_capture.pop(200ms);
+    if (!item) {
+      if (impl_->q_capture.closed()) break;
+      continue;
+    }
+    const drivers::SurfaceFrame& sf = **item;
+    const Nanos t0 = monotonic_now_ns();
+    V = sf.vertices * scale;
+    if (!cage_filter && !failed) {
+      try {
+        const auto b = surface::bounds(V);
+        const surface::TriMesh cage =
+            surface::make_box_cage(V, 0.02 * (b.row(1) - b.row(0)).maxCoeff(), {4, 8, 3});
+        surface::HarmonicOptions ho;
+        ho.resolution = config_.surface.cage_resolution;
+        surface::HarmonicReport hr;
+        const Eigen::MatrixXd W = surface::harmonic_coordinates(cage, V, ho, &hr);
+        surface::CageFilterParams cp;
+        cp.filter = cage_filter_params(params_->get());
+        cage_filter =
+            std::make_unique<surface::CageFilter>(surface::reduce_weights(W, 16), cage.V, rate, cp);
+        version = params_->version();
+        logger->info(
+            "surface capture: {} vertices at {} Hz, box cage of {} handles, harmonic "
+            "coordinates on a {}x{}x{} grid in {:.2f} s, lookahead {} frames",
+            V.rows(), rate, cage.vertex_count(), hr.grid.x(), hr.grid.y(), hr.grid.z(),
+            hr.total_seconds, cage_filter->lookahead_frames());
+      } catch (const std::exception& e) {
+        failed = true;  // the capture is shown as it is
+        logger->error("surface capture: no cage filter ({}); the capture is shown unfiltered",
+                      e.what());
+      }
+    }
+    if (cage_filter && params_->version() != version) {  // a frame boundary
+      version = params_->version();
+      surface::CageFilterParams cp = cage_filter->params();
+      cp.filter = cage_filter_params(params_->get());
+      cage_filter->set_params(cp);
+    }
+    auto job = std::make_shared<RenderJob>();
+    job->index = sf.sequence;
+    job->stamps.capture = sf.host_receipt_ns;
+    job->stamps.receipt = sf.host_receipt_ns;
+    job->mesh.F = source.faces();
+    job->mesh.C = sf.colours;
+    RenderPtr done;
+    if (cage_filter) {
+      pending.push_back(std::move(job));
+      ++pushed;
+      if (cage_filter->push(V, V_out)) {
+        const std::int64_t out = cage_filter->output_frame();
+        while (!pending.empty() && pushed - static_cast<std::int64_t>(pending.size()) < out)
+          pending.pop_front();
+        if (!pending.empty()) {
+          done = std::move(pending.front());
+          pending.pop_front();
+          done->mesh.V = V_out;
+          done->lookahead_s = static_cast<double>(cage_filter->lookahead_frames()) / rate;
+        }
+      }
+    } else {
+      done = std::move(job);
+      done->mesh.V = V;
+    }
+    // One frame per monitor period, and only when the renderer is idle.
+    if (done && done->stamps.capture >= next_render) {
+      if (impl_->q_render.counters().depth > 0) {
+        impl_->render_deferred.fetch_add(1, std::memory_order_relaxed);
+      } else {
+        next_render = std::max(next_render + render_period, done->stamps.capture - render_period);
+        done->stamps.filtered = monotonic_now_ns();
+        impl_->q_render.push(std::move(done));
+      }
+    }
+    time_stage("surface", t0, monotonic_now_ns());
+  }
+  impl_->q_render.close();
+  impl_->finished_threads.fetch_add(1);
+}
+
 // Video-infused colour (paper §4.2): each synchronised instant's captured surface (the template
 // skinned from the solved, unfiltered joints) is coloured from the calibrated cameras' frames;
 // rho is the running mean, smoothed by diffusion-contraction and handed to the render branch.
@@ -783,9 +898,11 @@ void Pipeline::run_render() {
     logger->error("no toon renderer ({}); the toon view shows the skeleton only", e.what());
   }
 
-  // A front view of the performer's walking circle (0.8 m radius, up to ~2.2 m with a jump).
-  const auto camera =
+  // A front view of the performer's walking circle (0.8 m radius, up to ~2.2 m with a jump); a
+  // captured surface is framed by its first frame instead (its size and place are its own).
+  auto camera =
       appearance::Camera::look_at("monitor", W, H, 38.0, {0.0, 1.1, 5.2}, {0.0, 0.95, 0.0});
+  bool framed = !impl_->surface_capture;
   if (renderer) {
     // The first frames compile shaders and JIT llvmpipe's rasteriser (hundreds of ms): do it
     // before the stream starts rather than on live frames.
@@ -813,6 +930,15 @@ void Pipeline::run_render() {
     }
     RenderPtr job = std::move(*item);
     const Nanos t0 = monotonic_now_ns();
+    if (!framed && job->mesh.V.rows() > 0) {
+      const auto b = surface::bounds(job->mesh.V);
+      const Eigen::Vector3d m = 0.5 * (b.row(0) + b.row(1)).transpose();
+      const double size = std::max(1e-6, (b.row(1) - b.row(0)).maxCoeff());
+      const cv::Vec3d centre(m.x(), m.y(), m.z());
+      camera = appearance::Camera::look_at("monitor", W, H, 38.0,
+                                           centre + cv::Vec3d(0.0, 0.1 * size, 1.9 * size), centre);
+      framed = true;
+    }
     if (params_->version() != version) {
       version = params_->version();
       const LiveParams p = params_->get();
@@ -839,7 +965,7 @@ void Pipeline::run_render() {
     } else {
       frame.create(H, W, CV_8UC3);
       frame.setTo(cv::Scalar(255, 255, 255));
-      for (int j = 1; j < skeleton_.size(); ++j) {
+      for (int j = 1; j < skeleton_.size() && job->joints.rows() == skeleton_.size(); ++j) {
         const int par = skeleton_.joint(j).parent;
         auto px = [&](int k) {
           const cv::Point2d q =
@@ -884,8 +1010,10 @@ void Pipeline::run_toon_output() {
       // The toon frame's stamps (issue: latency you can see), as the pose events carry theirs.
       const auto& st = job->stamps;
       // The skeleton the figure was skinned from, as the pose events give it (units, joints).
+      // (None for a captured surface: it has no skeleton.)
       nlohmann::json joints = nlohmann::json::array();
       for (const int j : impl_->joints.joints) {
+        if (j >= job->joints.rows()) break;
         joints.push_back({job->joints(j, 0) / impl_->metres_per_unit,
                           job->joints(j, 1) / impl_->metres_per_unit,
                           job->joints(j, 2) / impl_->metres_per_unit});

@@ -121,6 +121,7 @@ class Pipeline {
   void run_pose();
   void run_colour();
   void run_surface();
+  void run_surface_capture();
   void run_render();
   void run_toon_output();
   void time_stage(const std::string& name, stage::Nanos t0, stage::Nanos t1);

@@ -5,6 +5,7 @@
 
 #include "core/appearance/camera.hpp"
 #include "core/common/log.hpp"
+#include "drivers/surfaces/surface_playback.hpp"
 #include "sim/stage/performer_sources.hpp"
 
 namespace toonstage::host {
@@ -175,6 +176,22 @@ Status StageDevices::open() {
     logger->error("sync line ({}): {}; cameras run without it", config_.sync.backend, s.message());
     sync_.reset();
   }
+  if (const auto& sc = config_.surface.source;
+      options_.cameras && sc.backend == "surface-playback") {
+    drivers::SurfacePlaybackOptions so;
+    so.id = "surface";
+    so.folder = config_.resolve(sc.folder);
+    so.rate_hz = sc.rate_hz;
+    so.loop = sc.loop;
+    so.metres_per_unit = sc.metres_per_unit;
+    so.realtime = options_.realtime;
+    surface_ = std::make_unique<drivers::SurfacePlayback>(so);
+    if (Status s = surface_->open(); !s) {
+      surface_error_ = s.message();
+      logger->error("surface source: {}; the toon view shows the template instead", s.message());
+      surface_.reset();
+    }
+  }
   return Status::ok();
 }
 
@@ -217,6 +234,12 @@ Status StageDevices::start(Callbacks cb) {
            std::chrono::steady_clock::now() < deadline)
       std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
+  if (surface_) {
+    if (Status s = surface_->start(cb.surface); !s) {
+      surface_error_ = s.message();
+      logger->error("surface source: start: {}", s.message());
+    }
+  }
   if (Status s = markers_->start(cb.markers); !s) {
     markers_error_ = s.message();
     return {s.code(), "markers: start: " + s.message()};
@@ -236,6 +259,10 @@ void StageDevices::stop() {
   if (sync_) {
     sync_->stop();
     sync_->close();
+  }
+  if (surface_) {
+    surface_->stop();
+    surface_->close();
   }
   const auto t2 = std::chrono::steady_clock::now();
   for (auto& cam : cameras_) {
@@ -296,6 +323,14 @@ nlohmann::json StageDevices::status() const {
   } else {
     out.push_back(entry("sync", "sync", config_.sync.backend, nullptr, nullptr, sync_error_));
   }
+  if (surface_) {
+    const auto h = surface_->health();
+    const auto i = surface_->info();
+    out.push_back(entry("surface", "surface", "surface-playback", &h, &i, surface_error_));
+  } else if (!surface_error_.empty()) {
+    out.push_back(
+        entry("surface", "surface", "surface-playback", nullptr, nullptr, surface_error_));
+  }
   return out;
 }
 
@@ -334,6 +369,7 @@ std::vector<StageDevices::Counts> StageDevices::counts() const {
   for (const auto& cam : cameras_)
     if (cam.device) add(cam.id, cam.device->health());
   if (sync_) add("sync", sync_->health());
+  if (surface_) add("surface", surface_->health());
   return out;
 }
 

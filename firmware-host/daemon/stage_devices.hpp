@@ -17,6 +17,7 @@
 
 #include "core/appearance/camera.hpp"
 #include "core/common/error.hpp"
+#include "drivers/surfaces/surface_source.hpp"
 #include "firmware-host/daemon/config.hpp"
 #include "sim/stage/device_factory.hpp"
 
@@ -39,6 +40,7 @@ class StageDevices {
     drivers::MarkerCallback markers;
     drivers::CameraCallback camera;
     drivers::SyncCallback sync;
+    drivers::SurfaceCallback surface;  // the dense surface source's frames (when configured)
   };
 
   struct Options {
@@ -71,6 +73,9 @@ class StageDevices {
   const drivers::SkeletalStream* skeletal() const;
   // The marker source is finite (a file played once) and has delivered its last frame.
   bool markers_finished() const;
+  // The dense surface source (surface.source), or null when none is configured or it failed to
+  // open (reported; the stage runs without it).
+  const drivers::SurfaceSource* surface_source() const { return surface_.get(); }
   // [{name, kind, backend, state, fps, frames, drops, errors, ...}] for /api/status.
   nlohmann::json status() const;
   // Sum of the devices' drops and errors (for the metrics page), by device name.
@@ -94,6 +99,8 @@ class StageDevices {
   std::vector<Camera> cameras_;
   std::unique_ptr<drivers::SyncLine> sync_;
   std::string sync_error_;
+  std::unique_ptr<drivers::SurfaceSource> surface_;
+  std::string surface_error_;
   std::vector<std::string> camera_ids_;
   std::vector<std::optional<appearance::Camera>> models_;
   bool started_ = false;

@@ -38,3 +38,9 @@ toonstage_test(toonstage_marker_contract_tests
   SOURCES marker_source_contract_test.cpp
   DEPS ${_marker_test_deps}
   LABELS sim)
+
+# The dense surface source: a folder of mesh frames played as a capture.
+toonstage_test(toonstage_surface_source_tests
+  SOURCES surface_playback_test.cpp
+  DEPS toonstage_drivers_surfaces
+  LABELS unit)

@@ -617,6 +617,64 @@ TEST(E2E, TheToonFigureIsSkinnedFromThePoseStreamsSkeleton) {
   EXPECT_EQ(d.get_json("/api/status")["surface_exaggeration"], "none");
 }
 
+// A dense captured surface (surface.source: a folder of mesh frames) is the toon view: the cage
+// filter is its exaggeration (its lookahead at the capture's rate), the poses go on beside it.
+TEST(E2E, ASurfaceCaptureIsCageFilteredIntoTheToonView) {
+  test::TempDir seq("surface-capture");
+  {
+    Child skin({TOONSTAGE_BIN, "skin", "performer",
+                (test::source_dir() / "tests/data/bvh/cmu_02_04_jump.bvh").string(), "-o",
+                seq.path().string(), "--every", "4", "--frames", "200"},
+               seq.path() / "skin.log");
+    const auto rc = skin.wait(120s);
+    ASSERT_TRUE(rc.has_value() && *rc == 0) << skin.log();
+  }
+  StageOptions o;
+  o.cameras = false;
+  o.extra =
+      "surface: {source: {backend: surface-playback, folder: \"" + seq.path().string() + "\"}}\n";
+  Daemon d(o);
+  ASSERT_TRUE(d.ready()) << d.child().log();
+  std::vector<nlohmann::json> toons;
+  double pose_lookahead = -1;
+  auto c = d.client();
+  c.set_read_timeout(30, 0);
+  std::string buffer;
+  c.Get("/events", [&](const char* data, std::size_t n) {
+    buffer.append(data, n);
+    std::size_t end;
+    while ((end = buffer.find("\n\n")) != std::string::npos) {
+      const std::string ev = buffer.substr(0, end);
+      buffer.erase(0, end + 2);
+      const bool pose = ev.rfind("event: pose\ndata: ", 0) == 0;
+      const bool toon = ev.rfind("event: toon\ndata: ", 0) == 0;
+      if (!pose && !toon) continue;
+      auto j = nlohmann::json::parse(ev.substr(18), nullptr, false);
+      if (!j.is_object()) continue;
+      if (pose) pose_lookahead = j["lookahead_ms"].get<double>();
+      if (toon) toons.push_back(std::move(j));
+    }
+    return toons.size() < 5 || pose_lookahead < 0;
+  });
+  ASSERT_GE(toons.size(), 5u) << d.child().log();
+  for (const auto& t : toons) {
+    // 3σ of 50 ms at the capture's 30 Hz: 5 frames.
+    EXPECT_NEAR(t["lookahead_ms"].get<double>(), 5 * 1000.0 / 30.0, 0.01);
+    EXPECT_TRUE(t["joints"].empty()) << "a captured surface has no skeleton";
+  }
+  EXPECT_NEAR(pose_lookahead, 150.0, 0.01) << "the poses keep their own filter";
+  const auto s = d.get_json("/api/status");
+  bool surface = false;
+  for (const auto& dev : s["devices"])
+    if (dev["name"] == "surface") {
+      surface = true;
+      EXPECT_EQ(dev["state"], "streaming");
+    }
+  EXPECT_TRUE(surface);
+  EXPECT_NE(d.child().log().find("surface capture: 6276 vertices"), std::string::npos)
+      << d.child().log();
+}
+
 TEST(E2E, LiveParametersChangeWithoutRestartFromApiAndSighup) {
   Daemon d({});
   ASSERT_TRUE(d.ready()) << d.child().log();
