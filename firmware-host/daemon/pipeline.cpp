@@ -89,6 +89,53 @@ render::ToonMap toon_map_of(const LiveParams& p) {
   return render::make_toon_map(rgb, "config");
 }
 
+// The render jobs inside the cage filter's rolling window, paired with the frames it emits.
+class CageWindow {
+ public:
+  explicit CageWindow(surface::CageFilter& filter) : filter_(filter) {}
+  // Pushes a job and its surface; returns the job whose filtered surface is now in `out`, or
+  // null. Jobs the filter skipped (a shorter window after a parameter change) leave the window.
+  RenderPtr push(RenderPtr job, const Eigen::MatrixXd& V, Eigen::MatrixXd& out) {
+    pending_.push_back(std::move(job));
+    ++pushed_;
+    if (!filter_.push(V, out)) return nullptr;
+    const std::int64_t k = filter_.output_frame();
+    while (!pending_.empty() && pushed_ - static_cast<std::int64_t>(pending_.size()) < k)
+      pending_.pop_front();
+    if (pending_.empty()) return nullptr;
+    RenderPtr done = std::move(pending_.front());
+    pending_.pop_front();
+    return done;
+  }
+
+ private:
+  surface::CageFilter& filter_;
+  std::deque<RenderPtr> pending_;
+  std::int64_t pushed_ = 0;
+};
+
+// One frame per monitor period, and only when the renderer is idle: a slow render lowers the toon
+// frame rate (counted as deferred) instead of queueing frames to drop later.
+class RenderGate {
+ public:
+  RenderGate(double fps, double source_rate, std::atomic<std::uint64_t>& deferred)
+      : period_(static_cast<Nanos>(1e9 / std::max(1.0, std::min(fps, source_rate)))),
+        deferred_(deferred) {}
+  bool takes(Nanos capture, const BoundedQueue<RenderPtr>& render_queue) {
+    if (capture < next_) return false;
+    if (render_queue.counters().depth > 0) {
+      deferred_.fetch_add(1, std::memory_order_relaxed);
+      return false;
+    }
+    next_ = std::max(next_ + period_, capture - period_);
+    return true;
+  }
+
+ private:
+  Nanos period_, next_ = 0;
+  std::atomic<std::uint64_t>& deferred_;
+};
+
 // A stage thread's last loop turn (CLOCK_MONOTONIC), and whether it has ended.
 struct Heartbeat {
   const char* name = "";
@@ -623,26 +670,13 @@ void Pipeline::run_surface() {
       config_.surface.skinning, cage_filter ? "captured" : "stylized (stretched)",
       impl_->retarget->matched_joints(), impl_->retarget->target_joints(),
       cage_filter ? ", cage filter (surface.exaggeration: cage)" : "");
-  const Nanos render_period =
-      static_cast<Nanos>(1e9 / std::max(1.0, std::min(config_.render.fps, impl_->rate_hz)));
-  Nanos next_render = 0;
+  RenderGate gate(config_.render.fps, impl_->rate_hz, impl_->render_deferred);
+  std::optional<CageWindow> window;
+  if (cage_filter) window.emplace(*cage_filter);
   Eigen::MatrixX3d mapped;
   Eigen::MatrixXd V, V_out;
-  std::deque<RenderPtr> pending;  // frames inside the cage filter's window
-  std::int64_t pushed = 0;
-  // One frame per monitor period, and only when the renderer is idle: a slow render lowers the
-  // toon frame rate (reported) instead of queueing frames to drop later. Only the frame taken is
-  // copied into a render job.
-  auto takes = [&](const RenderJob& job) {
-    if (job.stamps.capture < next_render) return false;
-    if (impl_->q_render.counters().depth > 0) {
-      impl_->render_deferred.fetch_add(1, std::memory_order_relaxed);
-      return false;
-    }
-    return true;
-  };
+  // Only the frame the renderer takes is copied into a render job.
   auto hand_on = [&](RenderPtr job, const Eigen::MatrixXd& skinned) {
-    next_render = std::max(next_render + render_period, job->stamps.capture - render_period);
     job->mesh.V = skinned;
     job->mesh.F = perf.mesh.F;
     {
@@ -661,7 +695,7 @@ void Pipeline::run_surface() {
     RenderPtr job = std::move(*item);
     const Nanos t0 = monotonic_now_ns();
     if (!cage_filter) {  // only the frames the renderer takes need a surface
-      if (takes(*job)) {
+      if (gate.takes(job->stamps.capture, impl_->q_render)) {
         impl_->retarget->map(job->joints, job->root_rotation, mapped);
         skinner.pose_from_positions(job->root_rotation, mapped);
         skinner.skin(V);
@@ -679,22 +713,10 @@ void Pipeline::run_surface() {
       cage_filter->set_params(cp);
     }
     skinner.skin(V);
-    pending.push_back(std::move(job));
-    ++pushed;
-    if (cage_filter->push(V, V_out)) {
-      // Frames the filter skipped (a shorter window after a parameter change) leave the window.
-      const std::int64_t out = cage_filter->output_frame();
-      while (!pending.empty() && pushed - static_cast<std::int64_t>(pending.size()) < out)
-        pending.pop_front();
-      if (!pending.empty()) {
-        RenderPtr done = std::move(pending.front());
-        pending.pop_front();
-        if (takes(*done)) {
-          done->lookahead_s +=
-              static_cast<double>(cage_filter->lookahead_frames()) / impl_->rate_hz;
-          hand_on(std::move(done), V_out);
-        }
-      }
+    if (RenderPtr done = window->push(std::move(job), V, V_out);
+        done && gate.takes(done->stamps.capture, impl_->q_render)) {
+      done->lookahead_s += static_cast<double>(cage_filter->lookahead_frames()) / impl_->rate_hz;
+      hand_on(std::move(done), V_out);
     }
     time_stage("surface", t0, monotonic_now_ns());
   }
@@ -715,11 +737,8 @@ void Pipeline::run_surface_capture() {
   const double scale = source.metres_per_unit();
   std::unique_ptr<surface::CageFilter> cage_filter;
   std::uint64_t version = ~0ull;
-  const Nanos render_period =
-      static_cast<Nanos>(1e9 / std::max(1.0, std::min(config_.render.fps, rate)));
-  Nanos next_render = 0;
-  std::deque<RenderPtr> pending;  // frames inside the cage filter's window
-  std::int64_t pushed = 0;
+  RenderGate gate(config_.render.fps, rate, impl_->render_deferred);
+  std::optional<CageWindow> window;
   Eigen::MatrixXd V, V_out;
   bool failed = false;
   while (true) {
@@ -746,6 +765,7 @@ void Pipeline::run_surface_capture() {
         cage_filter =
             std::make_unique<surface::CageFilter>(surface::reduce_weights(W, 16), cage.V, rate, cp);
         version = params_->version();
+        window.emplace(*cage_filter);
         logger->info(
             "surface capture: {} vertices at {} Hz, box cage of {} handles, harmonic "
             "coordinates on a {}x{}x{} grid in {:.2f} s, lookahead {} frames",
@@ -770,33 +790,19 @@ void Pipeline::run_surface_capture() {
     job->mesh.F = source.faces();
     job->mesh.C = sf.colours;
     RenderPtr done;
-    if (cage_filter) {
-      pending.push_back(std::move(job));
-      ++pushed;
-      if (cage_filter->push(V, V_out)) {
-        const std::int64_t out = cage_filter->output_frame();
-        while (!pending.empty() && pushed - static_cast<std::int64_t>(pending.size()) < out)
-          pending.pop_front();
-        if (!pending.empty()) {
-          done = std::move(pending.front());
-          pending.pop_front();
-          done->mesh.V = V_out;
-          done->lookahead_s = static_cast<double>(cage_filter->lookahead_frames()) / rate;
-        }
+    if (window) {
+      done = window->push(std::move(job), V, V_out);
+      if (done) {
+        done->mesh.V = V_out;
+        done->lookahead_s = static_cast<double>(cage_filter->lookahead_frames()) / rate;
       }
     } else {
       done = std::move(job);
       done->mesh.V = V;
     }
-    // One frame per monitor period, and only when the renderer is idle.
-    if (done && done->stamps.capture >= next_render) {
-      if (impl_->q_render.counters().depth > 0) {
-        impl_->render_deferred.fetch_add(1, std::memory_order_relaxed);
-      } else {
-        next_render = std::max(next_render + render_period, done->stamps.capture - render_period);
-        done->stamps.filtered = monotonic_now_ns();
-        impl_->q_render.push(std::move(done));
-      }
+    if (done && gate.takes(done->stamps.capture, impl_->q_render)) {
+      done->stamps.filtered = monotonic_now_ns();
+      impl_->q_render.push(std::move(done));
     }
     time_stage("surface", t0, monotonic_now_ns());
   }

@@ -8,6 +8,7 @@
 #include <sys/un.h>
 
 #include <cstdlib>
+#include <functional>
 #include <map>
 #include <regex>
 
@@ -101,6 +102,29 @@ class Daemon {
     auto r = c.Get(path.c_str());
     if (!r || r->status != 200) return nullptr;
     return nlohmann::json::parse(r->body, nullptr, false);
+  }
+  // Reads the SSE stream, calling `more(event, data)` for each `pose` and `toon` event until it
+  // returns false (or the stream stays silent for `timeout_s`).
+  void read_events(const std::function<bool(const std::string&, nlohmann::json&)>& more,
+                   int timeout_s = 30) const {
+    auto c = client();
+    c.set_read_timeout(timeout_s, 0);
+    std::string buffer;
+    c.Get("/events", [&](const char* data, std::size_t n) {
+      buffer.append(data, n);
+      std::size_t end;
+      while ((end = buffer.find("\n\n")) != std::string::npos) {
+        const std::string ev = buffer.substr(0, end);
+        buffer.erase(0, end + 2);
+        for (const char* kind : {"pose", "toon"}) {
+          const std::string head = std::string("event: ") + kind + "\ndata: ";
+          if (ev.rfind(head, 0) != 0) continue;
+          auto j = nlohmann::json::parse(ev.substr(head.size()), nullptr, false);
+          if (j.is_object() && !more(kind, j)) return false;
+        }
+      }
+      return true;
+    });
   }
   // Waits until at least `n` poses went out.
   bool wait_poses(std::uint64_t n, std::chrono::seconds t = 20s) const {
@@ -444,21 +468,10 @@ void expect_daemon_equals_cli(const fs::path& clip_file) {
     EXPECT_EQ(sk["names"][k], clip.skeleton.joint(joints[k]).name);
   // Every pose event until the clip's last frame.
   std::map<int, nlohmann::json> poses;
-  auto c = d.client();
-  c.set_read_timeout(30, 0);
-  std::string buffer;
-  c.Get("/events", [&](const char* data, std::size_t n) {
-    buffer.append(data, n);
-    std::size_t end;
-    while ((end = buffer.find("\n\n")) != std::string::npos) {
-      const std::string ev = buffer.substr(0, end);
-      buffer.erase(0, end + 2);
-      if (ev.rfind("event: pose\ndata: ", 0) != 0) continue;
-      auto j = nlohmann::json::parse(ev.substr(18), nullptr, false);
-      if (!j.is_object()) continue;
-      const int frame = j["frame"].get<int>();  // before the move (C++17 evaluates `= x` first)
-      poses[frame] = std::move(j);
-    }
+  d.read_events([&](const std::string& kind, nlohmann::json& j) {
+    if (kind != "pose") return true;
+    const int frame = j["frame"].get<int>();  // before the move (C++17 evaluates `= x` first)
+    poses[frame] = std::move(j);
     return poses.size() < static_cast<std::size_t>(clip.frame_count()) &&
            !poses.count(clip.frame_count() - 1);
   });
@@ -581,23 +594,10 @@ TEST(E2E, TheToonFigureIsSkinnedFromThePoseStreamsSkeleton) {
   ASSERT_TRUE(d.wait_poses(30)) << d.child().log();
   std::map<std::uint64_t, nlohmann::json> poses;
   std::vector<nlohmann::json> toons;
-  auto c = d.client();
-  std::string buffer;
-  c.Get("/events", [&](const char* data, std::size_t n) {
-    buffer.append(data, n);
-    std::size_t end;
-    while ((end = buffer.find("\n\n")) != std::string::npos) {
-      const std::string ev = buffer.substr(0, end);
-      buffer.erase(0, end + 2);
-      const bool pose = ev.rfind("event: pose\ndata: ", 0) == 0;
-      const bool toon = ev.rfind("event: toon\ndata: ", 0) == 0;
-      if (!pose && !toon) continue;
-      auto j = nlohmann::json::parse(ev.substr(18), nullptr, false);
-      if (!j.is_object()) continue;
-      const auto frame = j["frame"].get<std::uint64_t>();  // before the move below
-      if (pose) poses[frame] = std::move(j);
-      if (toon) toons.push_back(std::move(j));
-    }
+  d.read_events([&](const std::string& kind, nlohmann::json& j) {
+    const auto frame = j["frame"].get<std::uint64_t>();  // before the move below
+    if (kind == "pose") poses[frame] = std::move(j);
+    if (kind == "toon") toons.push_back(std::move(j));
     return toons.size() < 12;
   });
   ASSERT_GE(toons.size(), 12u);
@@ -637,23 +637,9 @@ TEST(E2E, ASurfaceCaptureIsCageFilteredIntoTheToonView) {
   ASSERT_TRUE(d.ready()) << d.child().log();
   std::vector<nlohmann::json> toons;
   double pose_lookahead = -1;
-  auto c = d.client();
-  c.set_read_timeout(30, 0);
-  std::string buffer;
-  c.Get("/events", [&](const char* data, std::size_t n) {
-    buffer.append(data, n);
-    std::size_t end;
-    while ((end = buffer.find("\n\n")) != std::string::npos) {
-      const std::string ev = buffer.substr(0, end);
-      buffer.erase(0, end + 2);
-      const bool pose = ev.rfind("event: pose\ndata: ", 0) == 0;
-      const bool toon = ev.rfind("event: toon\ndata: ", 0) == 0;
-      if (!pose && !toon) continue;
-      auto j = nlohmann::json::parse(ev.substr(18), nullptr, false);
-      if (!j.is_object()) continue;
-      if (pose) pose_lookahead = j["lookahead_ms"].get<double>();
-      if (toon) toons.push_back(std::move(j));
-    }
+  d.read_events([&](const std::string& kind, nlohmann::json& j) {
+    if (kind == "pose") pose_lookahead = j["lookahead_ms"].get<double>();
+    if (kind == "toon") toons.push_back(std::move(j));
     return toons.size() < 5 || pose_lookahead < 0;
   });
   ASSERT_GE(toons.size(), 5u) << d.child().log();
@@ -673,6 +659,26 @@ TEST(E2E, ASurfaceCaptureIsCageFilteredIntoTheToonView) {
   EXPECT_TRUE(surface);
   EXPECT_NE(d.child().log().find("surface capture: 6276 vertices"), std::string::npos)
       << d.child().log();
+}
+
+// Chosen explicitly, the cage filter is the figure's exaggeration instead of the skeleton's: the
+// figure is skinned from the captured joints and the toon path's lookahead is the pose path's
+// plus the cage filter's.
+TEST(E2E, TheCageFilterRunsOnlyWhenChosen) {
+  StageOptions o;
+  o.cameras = false;
+  o.extra = "surface: {exaggeration: cage}\n";
+  Daemon d(o);
+  ASSERT_TRUE(d.ready()) << d.child().log();
+  std::vector<double> toon_lookahead;
+  d.read_events([&](const std::string& kind, nlohmann::json& j) {
+    if (kind == "toon") toon_lookahead.push_back(j["lookahead_ms"].get<double>());
+    return toon_lookahead.size() < 3;
+  });
+  ASSERT_EQ(toon_lookahead.size(), 3u) << d.child().log();
+  for (double l : toon_lookahead) EXPECT_NEAR(l, 300.0, 0.01);
+  EXPECT_EQ(d.get_json("/api/status")["surface_exaggeration"], "cage");
+  EXPECT_NE(d.child().log().find("cage filter (surface.exaggeration: cage)"), std::string::npos);
 }
 
 TEST(E2E, LiveParametersChangeWithoutRestartFromApiAndSighup) {
