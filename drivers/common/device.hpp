@@ -95,4 +95,12 @@ struct DeviceInfo {
   std::map<std::string, std::string> details;  // backend-specific facts
 };
 
+// One backend a factory can build (drivers/factory: the real ones; sim/stage: the simulated).
+struct BackendInfo {
+  std::string device_class;  // "markers", "cameras", "sync"
+  std::string name;
+  bool compiled_in = true;
+  bool simulated = false;
+};
+
 }  // namespace toonstage::drivers

@@ -9,7 +9,7 @@
 
 #include "drivers/sync/sync_line.hpp"
 #include "firmware-host/cli/command.hpp"
-#include "sim/stage/device_factory.hpp"
+#include "firmware-host/daemon/device_factory.hpp"
 #ifdef TOONSTAGE_HAVE_LIBUSB
 #include "drivers/markers/hub/usb_transport.hpp"
 #endif
@@ -82,7 +82,7 @@ json discover(bool all_usb) {
     out["gpio_chips"].push_back(
         {{"name", g.name}, {"label", g.label}, {"lines", g.lines}, {"path", g.path}});
   json backends = json::array();
-  for (const auto& b : toonstage::sim::backends())
+  for (const auto& b : toonstage::host::backends())
     backends.push_back({{"class", b.device_class},
                         {"name", b.name},
                         {"compiled_in", b.compiled_in},

@@ -13,14 +13,13 @@
 #include "core/appearance/camera.hpp"
 #include "firmware-host/cli/command.hpp"
 #include "firmware-host/daemon/config.hpp"
+#include "firmware-host/daemon/device_factory.hpp"
 #include "firmware-host/daemon/stage_devices.hpp"
-#include "sim/stage/device_factory.hpp"
 
 namespace {
 
 using nlohmann::json;
 namespace dr = toonstage::drivers;
-namespace sm = toonstage::sim;
 using toonstage::Status;
 
 using toonstage::host::camera_spec;
@@ -78,7 +77,7 @@ int run(const std::string& file, double seconds, bool as_json) {
   {
     json d = {{"class", "markers"}, {"id", "markers"}, {"backend", config.markers.backend}};
     std::unique_ptr<dr::MarkerSource> src;
-    Status s = sm::make_marker_source(marker_spec(config), &src);
+    Status s = toonstage::host::make_marker_source(marker_spec(config), &src);
     if (!s) {
       d["ok"] = false;
       d["error"] = s.message();
@@ -104,7 +103,7 @@ int run(const std::string& file, double seconds, bool as_json) {
         d["calibration_error"] = e.what();
       }
     }
-    Status s = sm::make_camera(spec, &cam);
+    Status s = toonstage::host::make_camera(spec, &cam);
     if (!s) {
       d["ok"] = false;
       d["error"] = s.message();
@@ -118,7 +117,7 @@ int run(const std::string& file, double seconds, bool as_json) {
   {
     json d = {{"class", "sync"}, {"id", "sync"}, {"backend", config.sync.backend}};
     std::unique_ptr<dr::SyncLine> line;
-    Status s = sm::make_sync_line(sync_spec(config), &line);
+    Status s = toonstage::host::make_sync_line(sync_spec(config), &line);
     if (!s) {
       d["ok"] = false;
       d["error"] = s.message();

@@ -26,6 +26,7 @@ set(_host_sources
   journal.cpp
   recorder.cpp
   notify.cpp
+  device_factory.cpp
   stage_devices.cpp
   pipeline.cpp
   daemon.cpp
@@ -36,7 +37,7 @@ toonstage_library(toonstage_host
   SOURCES ${_host_sources}
   DEPS toonstage_core_common toonstage_core_stage toonstage_core_motion toonstage_core_filter
        toonstage_core_stretch toonstage_core_surface toonstage_core_appearance
-       toonstage_core_render toonstage_sim yaml-cpp
+       toonstage_core_render toonstage_drivers_factory toonstage_sim yaml-cpp
        nlohmann_json::nlohmann_json Threads::Threads opencv_core opencv_imgcodecs opencv_videoio
   PRIVATE_DEPS ZLIB::ZLIB PkgConfig::HTTPLIB PkgConfig::LIBLO PkgConfig::LIBSYSTEMD)
 

@@ -13,8 +13,8 @@ sim::PerformerOptions performer_options(const DaemonConfig& c) {
   return sim::performer_options_for_subdivisions(c.performer.subdivisions);
 }
 
-sim::MarkerSourceSpec marker_spec(const DaemonConfig& c) {
-  sim::MarkerSourceSpec s;
+MarkerSourceSpec marker_spec(const DaemonConfig& c) {
+  MarkerSourceSpec s;
   s.backend = c.markers.backend;
   s.id = "markers";
   s.device = c.markers.device;
@@ -49,9 +49,9 @@ sim::MarkerSourceSpec marker_spec(const DaemonConfig& c) {
   return s;
 }
 
-sim::CameraSpec camera_spec(const DaemonConfig& c, std::size_t i) {
+CameraSpec camera_spec(const DaemonConfig& c, std::size_t i) {
   const auto& cc = c.cameras[i];
-  sim::CameraSpec s;
+  CameraSpec s;
   s.backend = cc.backend;
   s.id = cc.name;
   s.device = cc.device;
@@ -74,8 +74,8 @@ sim::CameraSpec camera_spec(const DaemonConfig& c, std::size_t i) {
   return s;
 }
 
-sim::SyncSpec sync_spec(const DaemonConfig& c) {
-  sim::SyncSpec s;
+SyncSpec sync_spec(const DaemonConfig& c) {
+  SyncSpec s;
   s.backend = c.sync.backend;
   s.chip = c.sync.chip;
   s.line = static_cast<unsigned>(c.sync.line);
@@ -118,10 +118,10 @@ StageDevices::~StageDevices() {
 Status StageDevices::open() {
   auto logger = log::get("devices");
   // Markers: required.
-  sim::MarkerSourceSpec mspec = marker_spec(config_);
+  MarkerSourceSpec mspec = marker_spec(config_);
   mspec.realtime = options_.realtime;
   mspec.max_frames = options_.max_frames;
-  if (Status s = sim::make_marker_source(mspec, &markers_); !s) {
+  if (Status s = make_marker_source(mspec, &markers_); !s) {
     markers_error_ = s.message();
     return s;
   }
@@ -160,7 +160,7 @@ Status StageDevices::open() {
     if (cc.triggered && cc.backend == "v4l2")
       logger->warn("{}: V4L2 cameras have no trigger input; it runs free at {} fps", cc.name,
                    cc.fps);
-    Status s = sim::make_camera(spec, &cam.device);
+    Status s = make_camera(spec, &cam.device);
     if (s) s = cam.device->open();
     if (!s) {
       cam.error = s.message();
@@ -170,7 +170,7 @@ Status StageDevices::open() {
     }
     cameras_.push_back(std::move(cam));
   }
-  if (Status s = sim::make_sync_line(sync_spec(config_), &sync_); !s || !(s = sync_->open())) {
+  if (Status s = make_sync_line(sync_spec(config_), &sync_); !s || !(s = sync_->open())) {
     sync_error_ = s.message();
     logger->error("sync line ({}): {}; cameras run without it", config_.sync.backend, s.message());
     sync_.reset();

@@ -1,8 +1,9 @@
 #pragma once
 // The stage's devices as the config names them (markers, cameras, sync line), built through the
-// drivers' factory (sim/stage/device_factory.hpp: real and simulated backends by name), opened,
-// started with callbacks that only hand frames on, and reported. Used by the pipeline's ingest
-// and by `toonstage probe`.
+// host's device factory (device_factory.hpp: the real backends from drivers/factory, the
+// simulated ones from sim/stage, chosen by name there and nowhere else), opened, started with
+// callbacks that only hand frames on, and reported. Used by the pipeline's ingest and by
+// `toonstage probe`.
 //
 // A device that fails to open is reported and left out; only the marker source is required
 // (poses come from it). On the simulated stage the sync line's edges trigger the simulated
@@ -18,7 +19,8 @@
 #include "core/appearance/camera.hpp"
 #include "core/common/error.hpp"
 #include "firmware-host/daemon/config.hpp"
-#include "sim/stage/device_factory.hpp"
+#include "firmware-host/daemon/device_factory.hpp"
+#include "sim/performer/performer.hpp"
 
 namespace toonstage::host {
 
@@ -26,9 +28,9 @@ namespace toonstage::host {
 // The procedural performer of `performer.subdivisions`: the pipeline's template and the mesh the
 // sim cameras film (performer.seed drives the motion of both the markers and the cameras).
 sim::PerformerOptions performer_options(const DaemonConfig& c);
-sim::MarkerSourceSpec marker_spec(const DaemonConfig& c);
-sim::CameraSpec camera_spec(const DaemonConfig& c, std::size_t camera);
-sim::SyncSpec sync_spec(const DaemonConfig& c);
+MarkerSourceSpec marker_spec(const DaemonConfig& c);
+CameraSpec camera_spec(const DaemonConfig& c, std::size_t camera);
+SyncSpec sync_spec(const DaemonConfig& c);
 
 nlohmann::json health_json(const drivers::Health& h);
 nlohmann::json info_json(const drivers::DeviceInfo& d);

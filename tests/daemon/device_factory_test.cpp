@@ -1,17 +1,21 @@
-// The device factory: every backend name builds, the sim stage's default devices run on the
-// performer model, unknown names and absent hardware are clear errors.
-#include "sim/stage/device_factory.hpp"
+// The host's device factory: every backend name builds (the real ones through drivers/factory,
+// the simulated ones through sim/stage), the sim stage's default devices run on the performer
+// model, unknown names and absent hardware are clear errors.
+#include "firmware-host/daemon/device_factory.hpp"
 
 #include "core/motion/marker_set.hpp"
+#include "drivers/factory/device_factory.hpp"
+#include "sim/stage/sim_devices.hpp"
 
 #include <gtest/gtest.h>
 
 #include <opencv2/imgproc.hpp>
 
+#include <algorithm>
 #include <mutex>
 #include <thread>
 
-namespace toonstage::sim {
+namespace toonstage::host {
 namespace {
 
 using namespace std::chrono_literals;
@@ -145,5 +149,38 @@ TEST(DeviceFactory, UnknownBackendsAndAbsentHardwareAreClearErrors) {
   for (const auto& b : backends()) EXPECT_FALSE(b.name.empty());
 }
 
+// Each backend comes from the layer it belongs to: the real ones from drivers/ (never marked
+// simulated), the simulated ones from sim/, and the host's list is exactly the two together.
+TEST(DeviceFactory, RealBackendsComeFromDriversAndSimulatedOnesFromSim) {
+  std::vector<std::string> want;
+  for (const auto& b : drivers::backends()) {
+    EXPECT_FALSE(b.simulated) << b.name;
+    want.push_back(b.device_class + "/" + b.name);
+  }
+  for (const auto& b : sim::backends()) {
+    EXPECT_TRUE(b.simulated) << b.name;
+    EXPECT_TRUE(b.compiled_in) << b.name;
+    EXPECT_FALSE(drivers::is_backend(b.device_class, b.name)) << b.name;
+    want.push_back(b.device_class + "/" + b.name);
+  }
+  std::vector<std::string> got;
+  for (const auto& b : backends()) got.push_back(b.device_class + "/" + b.name);
+  std::sort(want.begin(), want.end());
+  std::sort(got.begin(), got.end());
+  EXPECT_EQ(got, want);
+  // drivers/ alone knows no simulated name, and names its own in the error.
+  drivers::MarkerSourceSpec ms;
+  ms.backend = "hub-emulator";
+  std::unique_ptr<drivers::MarkerSource> src;
+  const Status s = drivers::make_marker_source(ms, &src);
+  EXPECT_EQ(s.code(), Status::Code::kInvalidArgument);
+  EXPECT_NE(s.message().find("usb-hub, c3d-playback, bvh-playback"), std::string::npos)
+      << s.message();
+  drivers::CameraSpec cs;
+  cs.backend = "sim";
+  std::unique_ptr<drivers::CameraDevice> cam;
+  EXPECT_EQ(drivers::make_camera(cs, &cam).code(), Status::Code::kInvalidArgument);
+}
+
 }  // namespace
-}  // namespace toonstage::sim
+}  // namespace toonstage::host
