@@ -43,6 +43,7 @@ add_subdirectory(core)
 add_subdirectory(drivers)
 add_subdirectory(sim)
 add_subdirectory(firmware-host)
+include(ToonstageInstall)
 
 if(TOONSTAGE_BUILD_TESTS)
   enable_testing()

@@ -80,7 +80,7 @@ render:
 monitor:
   bind: 0.0.0.0              # the stage network; logs a warning because it is wider than loopback
   port: 8080
-  token_file: /etc/toonstage/token   # must be 0600 and owned by the daemon's user
+  token_file: /etc/toonstage/token   # owned by the daemon's user, 0640 group toonstage (or 0600)
 
 osc:
   enabled: true

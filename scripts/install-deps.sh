@@ -8,7 +8,7 @@ packages=(
   build-essential cmake ninja-build ccache pkg-config git clang clang-format clang-tidy libclang-rt-14-dev
   # libraries (find_package / pkg-config)
   libeigen3-dev libsuitesparse-dev libopencv-dev libspdlog-dev libfmt-dev
-  libusb-1.0-0-dev libv4l-dev linux-libc-dev libaravis-dev libgpiod-dev
+  libusb-1.0-0-dev linux-libc-dev zlib1g-dev libaravis-dev libgpiod-dev
   libyaml-cpp-dev libcli11-dev nlohmann-json3-dev libcpp-httplib-dev libssl-dev
   libsystemd-dev libegl-dev libgles-dev libgl1-mesa-dri libegl-mesa0 liblo-dev libassimp-dev
   libgtest-dev libgmock-dev libbenchmark-dev

@@ -19,6 +19,15 @@ add_test(NAME layering.links
                  "${PROJECT_BINARY_DIR}/layering-links.txt")
 set_tests_properties(layering.links PROPERTIES LABELS "unit")
 
+# The install is a service's (tests/install/check_install.sh: files in place, the installed unit
+# verifies), and scripts/install-deps.sh installs what the configure step asks for.
+add_test(NAME install.service
+         COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/install/check_install.sh" "${PROJECT_BINARY_DIR}")
+set_tests_properties(install.service PROPERTIES LABELS "unit" TIMEOUT 120)
+add_test(NAME install.deps
+         COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/install/check_deps.sh" "${PROJECT_SOURCE_DIR}")
+set_tests_properties(install.deps PROPERTIES LABELS "unit")
+
 # Every area keeps its tests in tests/<area>/ and its benchmarks in tests/bench/<area>/.
 file(GLOB _test_dirs LIST_DIRECTORIES true "${CMAKE_CURRENT_SOURCE_DIR}/*"
                                           "${CMAKE_CURRENT_SOURCE_DIR}/bench/*")

@@ -15,4 +15,3 @@ foreach(lib toonstage_core_motion toonstage_core_filter toonstage_core_stretch
     target_link_libraries(toonstage_cli_deps INTERFACE ${lib})
   endif()
 endforeach()
-install(TARGETS toonstage RUNTIME DESTINATION bin)

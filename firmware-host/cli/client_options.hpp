@@ -19,11 +19,13 @@ struct ClientOptions {
   void add_to(CLI::App& sub, bool needs_token) {
     sub.add_option("--url", url, "The daemon's monitor address")->capture_default_str();
     if (needs_token)
-      sub.add_option("--token-file", token_file, "Bearer token file (0600)")->capture_default_str();
+      sub.add_option("--token-file", token_file,
+                     "Bearer token file (the daemon's; readable by group toonstage)")
+          ->capture_default_str();
   }
   std::string token() const {
     std::string t;
-    if (Status s = host::load_token(token_file, false, &t); !s) throw Error(s.message());
+    if (Status s = host::read_client_token(token_file, &t); !s) throw Error(s.message());
     return t;
   }
 };

@@ -7,8 +7,6 @@ set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS "${_sim_yaml}")
 file(READ "${_sim_yaml}" TOONSTAGE_SIM_STAGE_YAML)
 configure_file(embedded_config.cpp.in "${CMAKE_CURRENT_BINARY_DIR}/embedded_config.cpp" @ONLY)
 
-find_package(ZLIB REQUIRED)
-
 set(_host_sources
   config_reader.cpp
   config.cpp
@@ -44,4 +42,3 @@ toonstage_library(toonstage_host
 toonstage_executable(toonstaged
   SOURCES main.cpp
   DEPS toonstage_host CLI11::CLI11)
-install(TARGETS toonstaged RUNTIME DESTINATION bin)

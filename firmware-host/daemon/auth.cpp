@@ -80,11 +80,15 @@ Status create_token_file(const std::filesystem::path& file) {
   token += '\n';
   std::error_code ec;
   if (file.has_parent_path()) std::filesystem::create_directories(file.parent_path(), ec);
-  // O_EXCL: never follow or clobber something that appeared meanwhile.
-  const int fd = ::open(file.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC | O_NOFOLLOW, 0600);
+  // O_EXCL: never follow or clobber something that appeared meanwhile. 0640 and the daemon's own
+  // group (the toonstage group of the unit): operators in that group may read it, no one else.
+  const int fd = ::open(file.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC | O_NOFOLLOW, 0640);
   if (fd < 0) return errno_status("cannot create token file", file);
   const ssize_t w = ::write(fd, token.data(), token.size());
-  const bool ok = w == static_cast<ssize_t>(token.size()) && ::fsync(fd) == 0;
+  // The umask may have taken the group's read bit. (The group is the daemon's unless the folder
+  // is set-gid; load_token then refuses the file, and no chown is tried: the unit filters it.)
+  const bool ok =
+      w == static_cast<ssize_t>(token.size()) && ::fchmod(fd, 0640) == 0 && ::fsync(fd) == 0;
   ::close(fd);
   if (!ok) return errno_status("cannot write token file", file);
   return Status::ok();
@@ -92,35 +96,18 @@ Status create_token_file(const std::filesystem::path& file) {
 
 }  // namespace
 
-Status load_token(const std::filesystem::path& file, bool create, std::string* token) {
-  struct stat st {};
-  if (::lstat(file.c_str(), &st) != 0) {
-    if (errno == ENOENT && create) {
-      if (Status s = create_token_file(file); !s) return s;
-      if (::lstat(file.c_str(), &st) != 0) return errno_status("cannot stat", file);
-    } else {
-      return {Status::Code::kNotFound, "token file " + file.string() + ": " + std::strerror(errno)};
-    }
-  }
-  if (!S_ISREG(st.st_mode)) {
-    return {Status::Code::kPermission, "token file " + file.string() + " is not a regular file"};
-  }
-  if ((st.st_mode & 077) != 0) {
-    char mode[8];
-    std::snprintf(mode, sizeof mode, "%04o", static_cast<unsigned>(st.st_mode & 07777));
-    return {Status::Code::kPermission, "token file " + file.string() + " has mode " + mode +
-                                           ": group/others must have no access (chmod 600)"};
-  }
-  if (st.st_uid != ::geteuid()) {
-    return {Status::Code::kPermission,
-            "token file " + file.string() + " is owned by uid " + std::to_string(st.st_uid) +
-                ", not by the daemon's user (uid " + std::to_string(::geteuid()) + ")"};
-  }
-  const int fd = ::open(file.c_str(), O_RDONLY | O_CLOEXEC | O_NOFOLLOW);
-  if (fd < 0) return errno_status("cannot open token file", file);
+namespace {
+
+std::string mode_text(mode_t m) {
+  char mode[8];
+  std::snprintf(mode, sizeof mode, "%04o", static_cast<unsigned>(m & 07777));
+  return mode;
+}
+
+// Reads and checks the token from an open file.
+Status read_token_fd(int fd, const std::filesystem::path& file, std::string* token) {
   char buf[512];
   const ssize_t n = ::read(fd, buf, sizeof buf);
-  ::close(fd);
   if (n < 0) return errno_status("cannot read token file", file);
   std::string t(buf, static_cast<std::size_t>(n));
   while (!t.empty() && (t.back() == '\n' || t.back() == '\r' || t.back() == ' ')) t.pop_back();
@@ -136,6 +123,77 @@ Status load_token(const std::filesystem::path& file, bool create, std::string* t
   }
   *token = std::move(t);
   return Status::ok();
+}
+
+Status not_regular(const std::filesystem::path& file) {
+  return {Status::Code::kPermission, "token file " + file.string() + " is not a regular file"};
+}
+
+}  // namespace
+
+Status load_token(const std::filesystem::path& file, bool create, std::string* token) {
+  struct stat st {};
+  if (::lstat(file.c_str(), &st) != 0) {
+    if (errno == ENOENT && create) {
+      if (Status s = create_token_file(file); !s) return s;
+      if (::lstat(file.c_str(), &st) != 0) return errno_status("cannot stat", file);
+    } else {
+      return {Status::Code::kNotFound, "token file " + file.string() + ": " + std::strerror(errno)};
+    }
+  }
+  if (!S_ISREG(st.st_mode)) return not_regular(file);
+  // Others: nothing. The group: read at most, and only the daemon's own group (the operators'
+  // toonstage group); a group that may write could replace the token.
+  if ((st.st_mode & 037) != 0) {
+    return {Status::Code::kPermission,
+            "token file " + file.string() + " has mode " + mode_text(st.st_mode) +
+                ": others must have no access and the group read access at most (chmod 640)"};
+  }
+  if ((st.st_mode & 040) != 0 && st.st_gid != ::getegid()) {
+    return {Status::Code::kPermission,
+            "token file " + file.string() + " is readable by gid " + std::to_string(st.st_gid) +
+                ", not the daemon's group (gid " + std::to_string(::getegid()) +
+                "): chgrp it to that group or chmod 600"};
+  }
+  if (st.st_uid != ::geteuid()) {
+    return {Status::Code::kPermission,
+            "token file " + file.string() + " is owned by uid " + std::to_string(st.st_uid) +
+                ", not by the daemon's user (uid " + std::to_string(::geteuid()) + ")"};
+  }
+  const int fd = ::open(file.c_str(), O_RDONLY | O_CLOEXEC | O_NOFOLLOW);
+  if (fd < 0) return errno_status("cannot open token file", file);
+  const Status s = read_token_fd(fd, file, token);
+  ::close(fd);
+  return s;
+}
+
+Status read_client_token(const std::filesystem::path& file, std::string* token) {
+  const int fd = ::open(file.c_str(), O_RDONLY | O_CLOEXEC | O_NOFOLLOW);
+  if (fd < 0) {
+    if (errno == ENOENT)
+      return {Status::Code::kNotFound, "token file " + file.string() + ": " + std::strerror(errno)};
+    if (errno == EACCES)
+      return {Status::Code::kPermission,
+              "cannot read token file " + file.string() +
+                  ": only the daemon's user and its group (toonstage) may; ask for the group"};
+    if (errno == ELOOP) return not_regular(file);
+    return errno_status("cannot open token file", file);
+  }
+  struct stat st {};
+  Status s = Status::ok();
+  if (::fstat(fd, &st) != 0) {
+    s = errno_status("cannot stat", file);
+  } else if (!S_ISREG(st.st_mode)) {
+    s = not_regular(file);
+  } else if ((st.st_mode & 007) != 0) {  // the daemon refuses it too
+    s = {Status::Code::kPermission, "token file " + file.string() + " has mode " +
+                                        mode_text(st.st_mode) +
+                                        ": everyone may read it, so it is no secret (chmod 640)"};
+  } else {
+    s = read_token_fd(fd, file, token);
+  }
+  ::close(fd);
+  return s;
 }
 
 }  // namespace toonstage::host

@@ -136,7 +136,7 @@ struct MonitorConfig {
   bool enabled = true;
   std::string bind = "127.0.0.1";
   int port = 8080;
-  std::string token_file;  // "" = STATE/token (created 0600 when missing)
+  std::string token_file;  // "" = STATE/token (created 0640, group the daemon's, when missing)
   int max_clients = 16;
   int client_buffer_frames = 4;  // per-client queue of MJPEG frames / SSE events
   std::size_t max_request_bytes = 16384;

@@ -1,7 +1,12 @@
+#include <grp.h>
 #include <gtest/gtest.h>
 #include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
+#include <cstdio>
 #include <fstream>
+#include <vector>
 
 #include "firmware-host/daemon/auth.hpp"
 #include "tests/support/test_data.hpp"
@@ -26,33 +31,110 @@ TEST(Auth, BearerHeader) {
   EXPECT_FALSE(bearer_matches("Bearer ", ""));  // an empty token never authorises
 }
 
-TEST(Auth, TokenFileIsCreated0600AndReadBack) {
+// 0640 and the daemon's group: an operator in the toonstage group can read it (issue 16).
+TEST(Auth, TokenFileIsCreated0640ForTheDaemonsGroupAndReadBack) {
   test::TempDir dir;
   const auto f = dir.path() / "sub" / "token";
   std::string t1, t2;
   ASSERT_TRUE(load_token(f, true, &t1)) << "create";
   struct stat st {};
   ASSERT_EQ(::stat(f.c_str(), &st), 0);
-  EXPECT_EQ(st.st_mode & 0777, 0600u);
+  EXPECT_EQ(st.st_mode & 0777, 0640u);
+  EXPECT_EQ(st.st_gid, ::getegid());
   EXPECT_EQ(t1.size(), 48u);
   ASSERT_TRUE(load_token(f, true, &t2));
   EXPECT_EQ(t1, t2);
+  ASSERT_TRUE(read_client_token(f, &t2));
+  EXPECT_EQ(t1, t2);
 }
 
-TEST(Auth, TokenFileReadableByOthersIsRefused) {
+TEST(Auth, TokenFileOpenToOthersOrAForeignGroupIsRefused) {
   test::TempDir dir;
   const auto f = dir.path() / "token";
   std::ofstream(f) << "0123456789abcdef0123\n";
-  ::chmod(f.c_str(), 0644);
   std::string t;
-  const Status s = load_token(f, false, &t);
-  EXPECT_EQ(s.code(), Status::Code::kPermission);
-  EXPECT_NE(s.message().find("0644"), std::string::npos) << s.message();
-  ::chmod(f.c_str(), 0640);
-  EXPECT_EQ(load_token(f, false, &t).code(), Status::Code::kPermission);
-  ::chmod(f.c_str(), 0600);
-  EXPECT_TRUE(load_token(f, false, &t));
-  EXPECT_EQ(t, "0123456789abcdef0123");
+  for (const mode_t bad : {0644, 0604, 0660, 0650, 0602}) {
+    ::chmod(f.c_str(), bad);
+    const Status s = load_token(f, false, &t);
+    EXPECT_EQ(s.code(), Status::Code::kPermission) << std::oct << bad;
+    char m[8];
+    std::snprintf(m, sizeof m, "%04o", static_cast<unsigned>(bad));
+    EXPECT_NE(s.message().find(m), std::string::npos) << s.message();
+  }
+  ::chmod(f.c_str(), 0644);
+  EXPECT_EQ(read_client_token(f, &t).code(), Status::Code::kPermission) << "no secret";
+  for (const mode_t good : {0600, 0640, 0400, 0440}) {
+    ::chmod(f.c_str(), good);
+    t.clear();
+    EXPECT_TRUE(load_token(f, false, &t)) << std::oct << good;
+    EXPECT_EQ(t, "0123456789abcdef0123");
+  }
+  // Group-readable for a group that is not the daemon's: refused (only as root can we chgrp).
+  if (::geteuid() == 0 && ::chown(f.c_str(), 0, ::getegid() + 4243) == 0) {
+    ::chmod(f.c_str(), 0640);
+    const Status s = load_token(f, false, &t);
+    EXPECT_EQ(s.code(), Status::Code::kPermission);
+    EXPECT_NE(s.message().find("not the daemon's group"), std::string::npos) << s.message();
+    ::chmod(f.c_str(), 0600);
+    EXPECT_TRUE(load_token(f, false, &t)) << "the group has no access: fine";
+  }
+}
+
+// The operator's side, as the CLI runs it: another user in the daemon's group reads the token the
+// daemon made; a user outside the group cannot, and hears why.
+TEST(Auth, AnOperatorInTheDaemonsGroupReadsTheToken) {
+  if (::geteuid() != 0) GTEST_SKIP() << "needs root to act as the daemon's user and an operator";
+  constexpr uid_t kDaemonUid = 4242, kOperatorUid = 4245;
+  constexpr gid_t kDaemonGid = 4243, kOperatorGid = 4244;
+  test::TempDir dir;
+  ASSERT_EQ(::chmod(dir.path().c_str(), 0755), 0);
+  const auto state = dir.path() / "state";  // as StateDirectory=toonstage, mode 0750
+  std::filesystem::create_directory(state);
+  ASSERT_EQ(::chown(state.c_str(), kDaemonUid, kDaemonGid), 0);
+  ASSERT_EQ(::chmod(state.c_str(), 0750), 0);
+  const auto f = state / "token";
+  // The daemon (its user and group) creates the token.
+  auto run_as = [&](uid_t uid, gid_t gid, std::vector<gid_t> groups, auto body) {
+    const pid_t pid = ::fork();
+    if (pid == 0) {
+      if (::setgroups(groups.size(), groups.data()) != 0 || ::setgid(gid) != 0 ||
+          ::setuid(uid) != 0)
+        ::_exit(99);
+      ::_exit(body());
+    }
+    int status = 0;
+    ::waitpid(pid, &status, 0);
+    return WIFEXITED(status) ? WEXITSTATUS(status) : 98;
+  };
+  ASSERT_EQ(run_as(kDaemonUid, kDaemonGid, {},
+                   [&] {
+                     std::string t;
+                     return load_token(f, true, &t) ? 0 : 1;
+                   }),
+            0);
+  std::string want;
+  ASSERT_TRUE(read_client_token(f, &want));
+  EXPECT_EQ(run_as(kDaemonUid, kDaemonGid, {},
+                   [&] {
+                     std::string t;
+                     return load_token(f, false, &t) && t == want ? 0 : 1;
+                   }),
+            0)
+      << "the daemon accepts the file it made";
+  EXPECT_EQ(run_as(kOperatorUid, kOperatorGid, {kDaemonGid},
+                   [&] {
+                     std::string t;
+                     return read_client_token(f, &t) && t == want ? 0 : 1;
+                   }),
+            0)
+      << "an operator in the daemon's group reads the token";
+  EXPECT_EQ(run_as(kOperatorUid, kOperatorGid, {},
+                   [&] {
+                     std::string t;
+                     return read_client_token(f, &t).code() == Status::Code::kPermission ? 0 : 1;
+                   }),
+            0)
+      << "a user outside the group cannot";
 }
 
 TEST(Auth, BadTokenFiles) {

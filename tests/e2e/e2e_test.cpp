@@ -383,7 +383,7 @@ TEST(E2E, RefusesRootWithoutTheFlagAndBadTokenFiles) {
   const auto rc2 = c2.wait(10s);
   ASSERT_TRUE(rc2.has_value());
   EXPECT_EQ(*rc2, 1);
-  EXPECT_NE(c2.log().find("group/others must have no access"), std::string::npos) << c2.log();
+  EXPECT_NE(c2.log().find("others must have no access"), std::string::npos) << c2.log();
 }
 
 TEST(E2E, ConfigErrorNamesFileLineAndKey) {
