@@ -21,9 +21,12 @@ set_tests_properties(layering.links PROPERTIES LABELS "unit")
 
 # The install is a service's (tests/install/check_install.sh: files in place, the installed unit
 # verifies), and scripts/install-deps.sh installs what the configure step asks for.
+# A build tree that did not build the binaries (the sanitizer builds of scripts/test.sh build a
+# few test targets only) reports the test skipped.
 add_test(NAME install.service
-         COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/install/check_install.sh" "${PROJECT_BINARY_DIR}")
-set_tests_properties(install.service PROPERTIES LABELS "unit" TIMEOUT 120)
+         COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/install/check_install.sh" "${PROJECT_BINARY_DIR}"
+                 "$<TARGET_FILE:toonstaged>" "$<TARGET_FILE:toonstage>")
+set_tests_properties(install.service PROPERTIES LABELS "unit" TIMEOUT 120 SKIP_RETURN_CODE 77)
 add_test(NAME install.deps
          COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/install/check_deps.sh" "${PROJECT_SOURCE_DIR}")
 set_tests_properties(install.deps PROPERTIES LABELS "unit")

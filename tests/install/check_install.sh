@@ -6,7 +6,11 @@
 # unit. Also checks the udev rules never match an interface attribute on a usb_device (udev
 # walks parents, and an interface is a child of its device: such a rule can never match).
 set -u
-build=${1:?usage: check_install.sh BUILD_DIR}
+build=${1:?usage: check_install.sh BUILD_DIR [BUILT_BINARY...]}
+shift
+for bin in "$@"; do  # cmake --install needs them built: skip (77) rather than fail
+  [ -x "$bin" ] || { echo "install: $bin is not built in this tree: skipped"; exit 77; }
+done
 fail=0
 err() { echo "install: $*"; fail=1; }
 tmp=$(mktemp -d /tmp/toonstage-install.XXXXXX)
