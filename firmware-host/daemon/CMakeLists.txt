@@ -7,8 +7,6 @@ set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS "${_sim_yaml}")
 file(READ "${_sim_yaml}" TOONSTAGE_SIM_STAGE_YAML)
 configure_file(embedded_config.cpp.in "${CMAKE_CURRENT_BINARY_DIR}/embedded_config.cpp" @ONLY)
 
-find_package(ZLIB REQUIRED)
-
 set(_host_sources
   config_reader.cpp
   config.cpp
@@ -26,6 +24,7 @@ set(_host_sources
   journal.cpp
   recorder.cpp
   notify.cpp
+  device_factory.cpp
   stage_devices.cpp
   pipeline.cpp
   daemon.cpp
@@ -36,7 +35,7 @@ toonstage_library(toonstage_host
   SOURCES ${_host_sources}
   DEPS toonstage_core_common toonstage_core_stage toonstage_core_motion toonstage_core_filter
        toonstage_core_stretch toonstage_core_surface toonstage_core_appearance
-       toonstage_core_render toonstage_sim yaml-cpp
+       toonstage_core_render toonstage_drivers_factory toonstage_sim yaml-cpp
        nlohmann_json::nlohmann_json Threads::Threads opencv_core opencv_imgcodecs opencv_videoio
   PRIVATE_DEPS toonstage_drivers_surfaces ZLIB::ZLIB PkgConfig::HTTPLIB PkgConfig::LIBLO
                PkgConfig::LIBSYSTEMD)
@@ -44,4 +43,3 @@ toonstage_library(toonstage_host
 toonstage_executable(toonstaged
   SOURCES main.cpp
   DEPS toonstage_host CLI11::CLI11)
-install(TARGETS toonstaged RUNTIME DESTINATION bin)
