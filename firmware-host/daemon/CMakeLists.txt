@@ -24,6 +24,7 @@ set(_host_sources
   stylize_stage.cpp
   pose_output_stage.cpp
   journal.cpp
+  mjpeg_avi.cpp
   recorder.cpp
   notify.cpp
   stage_devices.cpp

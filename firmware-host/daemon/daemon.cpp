@@ -340,12 +340,15 @@ int run_daemon(const DaemonOptions& options) {
   const auto t0 = steady_clock::now();
   pipeline.stop();
   const auto t1 = steady_clock::now();
-  if (recorder.recording()) {
-    nlohmann::json summary;
-    if (Status s = recorder.stop(&summary); !s) {
-      logger->error("finalising the take: {}", s.message());
-      exit_code = 1;
-    }
+  // A take is not finished here (a long one takes longer than TimeoutStopSec): its journal gets
+  // its End record and is closed, and `toonstage recover` finishes it.
+  const bool had_take = recorder.recording() || recorder.finishing();
+  recorder.shutdown();
+  if (had_take) {
+    logger->warn(
+        "a take was recording or finishing: its journal is closed; finish it with "
+        "`toonstage recover {}`",
+        recorder.directory().string());
   }
   const auto t2 = steady_clock::now();
   if (monitor) monitor->stop();

@@ -113,7 +113,7 @@ void PoseOutputStage::push(FramePtr fp, const Emit& emit) {
     if (f.markers && !f.markers->markers.empty()) {
       auto m = std::make_shared<RecordItem>();
       m->type = RecordType::kMarkers;
-      m->index = f.markers->sequence;
+      m->index = f.index;  // the pose's frame: the C3D frame of the same BVH frame
       m->capture_ns = f.stamps.capture;
       m->markers = f.markers;
       out_.recorder->submit(std::move(m));

@@ -48,10 +48,18 @@ struct TakeSetup {
 struct FinaliseOptions {
   std::string video = "avi";  // avi | png | none
   bool markers = true;
+  // Progress and interruption (the daemon's finisher thread); both optional.
+  const std::atomic<bool>* cancel = nullptr;       // stop early, keep the journal
+  std::atomic<std::uint64_t>* position = nullptr;  // journal bytes read so far
+  std::atomic<std::uint64_t>* total = nullptr;     // the journal's size
 };
 
-// Turns DIR/journal.tsj into the take's files (see above); the journal is removed once they
-// are written. `summary` gets what take.json says. Throws nothing: errors are a Status.
+// Turns DIR/journal.tsj into the take's files (see above). Holds the journal's lock (kBusy
+// while a daemon records the take). Every write, rename and fsync is checked; the files and the
+// folder are fsynced before the journal is removed, and the journal is kept when a file failed
+// (the .part files are removed), when finishing was cancelled, or when its intact records end
+// before the end of the file (take.json then says `journal_kept`). `summary` gets what
+// take.json says. Throws nothing: errors are a Status.
 Status finalise_take(const std::filesystem::path& take_dir, const FinaliseOptions& options,
                      nlohmann::json* summary);
 // One line of what a finalised take holds: frames and duration, then the toon and marker
@@ -70,39 +78,46 @@ struct RecorderOptions {
 class Recorder {
  public:
   explicit Recorder(RecorderOptions options);
-  ~Recorder();
+  ~Recorder();  // shutdown(): journals stay for `toonstage recover`
 
-  // `name` "" picks take-YYYYmmdd-HHMMSS. kBusy when a take is running, kInvalidArgument for an
-  // unsafe name, kBusy if the folder exists.
+  // `name` "" picks take-YYYYmmdd-HHMMSS. kBusy when a take is recording (one may be
+  // finishing), kInvalidArgument for an unsafe name, kBusy if the folder exists.
   Status start(const std::string& name, const TakeSetup& setup, nlohmann::json* info);
-  // Drains the queue, closes the journal, finalises. kNotFound when nothing is recording.
+  // Ends the recording and returns at once: the writer thread drains its queue and closes the
+  // journal, a finisher thread turns it into the take's files (status() shows it `finishing`
+  // with its progress, then `last_take`). `summary` gets {take, path, state: "finishing"}.
+  // kNotFound when nothing is recording.
   Status stop(nlohmann::json* summary);
+  // Waits until no take is finishing; the last finished take's Status and summary.
+  Status wait_finished(nlohmann::json* summary = nullptr);
+  // SIGTERM: ends a recording take's journal (End record, fdatasync, close) and interrupts any
+  // finish in progress, leaving the journals for `toonstage recover`. Returns once the threads
+  // have ended (the writer's queue drain, at most queue_frames records).
+  void shutdown();
   // Non-blocking; dropped (and counted) when the recorder's queue is full.
   void submit(RecordItemPtr item);
   // Stops a take that reached max_seconds or whose writes failed (call now and then).
   void poll();
 
   bool recording() const { return recording_.load(); }
+  bool finishing() const;
   nlohmann::json status() const;
   nlohmann::json list() const;  // takes in the directory, finished or not
   const std::filesystem::path& directory() const { return options_.directory; }
 
  private:
-  void run(std::shared_ptr<BoundedQueue<RecordItemPtr>> queue);
+  struct Take;
+  void run(Take* take);
+  void reap_locked();  // joins finisher threads that are done; mutex_ held
 
   RecorderOptions options_;
-  mutable std::mutex mutex_;  // guards the fields below
-  std::shared_ptr<BoundedQueue<RecordItemPtr>> queue_;
-  std::thread thread_;
-  std::filesystem::path take_dir_;
-  std::string take_name_;
-  stage::Nanos started_ns_ = 0;
-  JournalWriter journal_;  // used by the recorder thread only while a take runs
+  mutable std::mutex mutex_;                      // guards the fields below
+  std::shared_ptr<Take> live_;                    // the recording take
+  std::vector<std::shared_ptr<Take>> finishing_;  // stopped, being finished
   std::atomic<bool> recording_{false};
-  std::atomic<bool> expired_{false};
-  std::atomic<std::uint64_t> poses_{0}, marker_frames_{0}, toon_frames_{0}, write_errors_{0};
   std::string last_error_;
   nlohmann::json last_summary_;
+  Status last_result_;
 };
 
 }  // namespace toonstage::host
