@@ -137,6 +137,15 @@ Status write_text_file(const std::filesystem::path& p, const std::string& text) 
   return st;
 }
 
+// The BVH and C3D writers throw on a failed write (std::ofstream): the errno of that write
+// says why (ENOSPC, EFBIG).
+Status writer_error(const std::exception& e) {
+  const int err = errno;
+  std::string m = e.what();
+  if (err != 0) m += std::string(": ") + std::strerror(err);
+  return {Status::Code::kIo, m};
+}
+
 // A held pose fills at most this much of a gap in the source's frame indices; a larger jump
 // (or one backwards: a restarted stream) is a discontinuity, marked in take.json.
 constexpr double kMaxFillSeconds = 60.0;
@@ -263,6 +272,12 @@ Status finalise_take(const std::filesystem::path& take_dir, const FinaliseOption
               max_fill = static_cast<std::int64_t>(kMaxFillSeconds / frame_time);
               const std::string h = header.at("bvh_hierarchy").get<std::string>();
               skeleton = motion::parse_bvh(h, (take_dir / "header").string()).skeleton;
+            } catch (const std::exception& e) {
+              problem = std::string("bad header record: ") + e.what();
+              return;
+            }
+            try {
+              errno = 0;
               bvh = std::make_unique<motion::BvhWriter>(bvh_part, skeleton, frame_time);
               const auto labels = header.value("marker_labels", std::vector<std::string>{});
               if (options.markers && !labels.empty()) {
@@ -276,7 +291,7 @@ Status finalise_take(const std::filesystem::path& take_dir, const FinaliseOption
                 if (ec) io = {Status::Code::kIo, "cannot create " + png_part.string()};
               }
             } catch (const std::exception& e) {
-              problem = std::string("bad header record: ") + e.what();
+              io = writer_error(e);
             }
             return;
           }
@@ -289,6 +304,7 @@ Status finalise_take(const std::filesystem::path& take_dir, const FinaliseOption
           std::int64_t ns = 0;
           if (!c.get(&index) || !c.get(&ns)) return;
           try {
+            errno = 0;
             if (type == RecordType::kPose) {
               std::uint32_t n = 0;
               if (!c.get(&n) || n != static_cast<std::uint32_t>(skeleton.channel_count()) ||
@@ -402,7 +418,7 @@ Status finalise_take(const std::filesystem::path& take_dir, const FinaliseOption
               ++marker_frames;
             }
           } catch (const std::exception& e) {  // the BVH or C3D writer: a failed write
-            io = {Status::Code::kIo, e.what()};
+            io = writer_error(e);
           }
         },
         control);
@@ -436,7 +452,7 @@ Status finalise_take(const std::filesystem::path& take_dir, const FinaliseOption
     if (io.is_ok()) bvh->finish();
     if (io.is_ok() && c3d) c3d->finish();
   } catch (const std::exception& e) {
-    io = {Status::Code::kIo, e.what()};
+    io = writer_error(e);
   }
   if (io.is_ok() && avi.is_open()) io = avi.finish();
   // Durable before the journal goes: each file, then the renames, then the folder.
@@ -724,9 +740,11 @@ void Recorder::poll() {
     }
   }
   log::get("recorder")->warn("take '{}' stops: {}", name, why);
+  {
+    std::lock_guard lock(mutex_);
+    last_error_ = "take '" + name + "' stopped: " + why;
+  }
   (void)stop(nullptr);
-  std::lock_guard lock(mutex_);
-  last_error_ = "take '" + name + "' stopped: " + why;
 }
 
 Status Recorder::stop(nlohmann::json* summary) {
@@ -762,7 +780,10 @@ Status Recorder::stop(nlohmann::json* summary) {
           std::lock_guard l(t->m);
           if (!t->error.empty()) last_error_ = "take '" + t->name + "': " + t->error;
         } else {
-          last_error_ = "take '" + t->name + "': " + st.message();
+          std::lock_guard l(t->m);
+          last_error_ = "take '" + t->name +
+                        "': " + (t->error.empty() ? "" : "stopped: " + t->error + "; then ") +
+                        st.message();
           last_summary_ = {{"take", t->name}, {"path", t->dir.string()}, {"error", st.message()}};
           if (t->cancel) {
             log::get("recorder")->warn("take '{}': {}", t->name, st.message());

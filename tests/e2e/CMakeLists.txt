@@ -2,7 +2,7 @@
 toonstage_test(toonstage_e2e_tests
   SOURCES e2e_test.cpp
   DEPS toonstage_core_motion nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs
-       opencv_imgproc PkgConfig::HTTPLIB
+       opencv_imgproc opencv_videoio PkgConfig::HTTPLIB
   LABELS sim network browser
   TIMEOUT 120
   RUN_SERIAL)

@@ -4,8 +4,10 @@
 
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/videoio.hpp>
 
 #include <sys/un.h>
+#include <unistd.h>
 
 #include <cstdlib>
 #include <map>
@@ -278,6 +280,9 @@ TEST(E2E, VmcReceiversGetTheCartoonPose) {
   EXPECT_GE(st["vmc"]["bones"].get<int>(), 20);
 }
 
+// SIGTERM finishes no take (a long one outlasted TimeoutStopSec: 18 s for a 60 s take): the
+// daemon closes the journal with its End record and exits at once; `toonstage recover` finishes
+// it into the same take a stop would have given (not marked recovered: the End record is there).
 TEST(E2E, TakeStoppedBySigtermIsAValidBvh) {
   Daemon d({});
   ASSERT_TRUE(d.ready()) << d.child().log();
@@ -299,11 +304,18 @@ TEST(E2E, TakeStoppedBySigtermIsAValidBvh) {
     EXPECT_LT(stop_s, 2.0) << "SIGTERM must stop within 2 s";
   }
   const fs::path take = d.state() / "takes" / "five";
+  ASSERT_TRUE(fs::exists(take / "journal.tsj"));
+  EXPECT_FALSE(fs::exists(take / "take.bvh")) << "SIGTERM leaves the finish to recover";
+  Child rec({TOONSTAGE_BIN, "recover", take.string()}, d.dir() / "recover.log");
+  const auto rrc = rec.wait(60s);
+  ASSERT_TRUE(rrc.has_value());
+  ASSERT_EQ(*rrc, 0) << rec.log();
+  EXPECT_FALSE(fs::exists(take / "journal.tsj"));
   const auto clip = motion::read_bvh(take / "take.bvh");
   const auto meta = nlohmann::json::parse(slurp(take / "take.json"));
   EXPECT_EQ(clip.frame_count(), meta["frames"].get<int>());
-  // No gaps: the count matches the capture-time span at 120 Hz (±1)...
-  EXPECT_NEAR(clip.frame_count(), meta["duration_s"].get<double>() * 120.0 + 1.0, 1.0);
+  // One frame per source frame: the count matches the capture-time span at 120 Hz (±1)...
+  EXPECT_NEAR(clip.frame_count(), meta["capture_span_s"].get<double>() * 120.0 + 1.0, 1.0);
   // ...and the span is the 5 s the take ran (less the frames still in the filter's lookahead).
   EXPECT_NEAR(clip.frame_count(), 600, 45);
   EXPECT_FALSE(meta["recovered"].get<bool>());
@@ -311,6 +323,97 @@ TEST(E2E, TakeStoppedBySigtermIsAValidBvh) {
   const auto c3d = motion::read_c3d(take / "markers.c3d");
   EXPECT_EQ(c3d.frame_count(), clip.frame_count()) << "one marker frame per pose";
   EXPECT_GT(c3d.point_count(), 20);
+  // The video spans the BVH at 30 fps.
+  cv::VideoCapture cap((take / "toon.avi").string(), cv::CAP_OPENCV_MJPEG);
+  ASSERT_TRUE(cap.isOpened());
+  EXPECT_NEAR(cap.get(cv::CAP_PROP_FRAME_COUNT), clip.frame_count() / 4.0, 1.0);
+}
+
+// POST /api/takes/stop waited for the whole finish (past the CLI's timeout for a long take) and
+// GET /api/status blocked meanwhile; now the stop answers at once, status says `finishing`
+// and then names the finished take.
+TEST(E2E, TakeStopAnswersAtOnceAndTheTakeFinishesInTheBackground) {
+  Daemon d({});
+  ASSERT_TRUE(d.ready()) << d.child().log();
+  ASSERT_TRUE(d.wait_poses(30)) << d.child().log();
+  auto c = d.client();
+  httplib::Headers auth{{"Authorization", "Bearer " + d.token()}};
+  auto r = c.Post("/api/takes", auth, R"({"name":"bg"})", "application/json");
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 201) << r->body;
+  std::this_thread::sleep_for(4s);
+  const auto t0 = std::chrono::steady_clock::now();
+  r = c.Post("/api/takes/stop", auth, "", "application/json");
+  const double stop_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 200) << r->body;
+  EXPECT_EQ(nlohmann::json::parse(r->body)["state"], "finishing") << r->body;
+  if (timing_checked()) {
+    EXPECT_LT(stop_ms, 500.0);
+  }
+  nlohmann::json st;
+  for (int i = 0; i < 200; ++i) {
+    st = d.get_json("/api/status");
+    if (st.is_object() && st["recorder"]["state"] == "idle") break;
+    std::this_thread::sleep_for(50ms);
+  }
+  ASSERT_TRUE(st.is_object());
+  EXPECT_EQ(st["recorder"]["state"], "idle") << st["recorder"].dump();
+  EXPECT_EQ(st["recorder"]["last_take"], "bg") << st["recorder"].dump();
+  const fs::path take = d.state() / "takes" / "bg";
+  EXPECT_TRUE(fs::exists(take / "take.json"));
+  EXPECT_FALSE(fs::exists(take / "journal.tsj"));
+}
+
+// A full disk under the takes folder stops the take with a clear error; the daemon keeps
+// streaming. Needs root (a 3 MB tmpfs as recorder.directory).
+TEST(E2E, AFullTakesDiskStopsTheTakeAndTheStageKeepsStreaming) {
+  if (::geteuid() != 0) GTEST_SKIP() << "needs root to mount a small tmpfs";
+  test::TempDir mnt_dir("toonstage-e2e-full");
+  const fs::path mnt = mnt_dir.path() / "takes";
+  fs::create_directories(mnt);
+  if (std::system(("mount -t tmpfs -o size=3m tmpfs " + mnt.string()).c_str()) != 0)
+    GTEST_SKIP() << "cannot mount a tmpfs here";
+  struct Unmount {
+    fs::path p;
+    ~Unmount() { (void)std::system(("umount " + p.string()).c_str()); }
+  } unmount{mnt};
+  StageOptions o;
+  o.extra = "recorder: {directory: " + mnt.string() + "}\n";
+  {
+    Daemon d(o);
+    ASSERT_TRUE(d.ready()) << d.child().log();
+    ASSERT_TRUE(d.wait_poses(30)) << d.child().log();
+    auto c = d.client();
+    httplib::Headers auth{{"Authorization", "Bearer " + d.token()}};
+    auto r = c.Post("/api/takes", auth, R"({"name":"full"})", "application/json");
+    ASSERT_TRUE(r);
+    ASSERT_EQ(r->status, 201) << r->body;
+    nlohmann::json st;
+    for (int i = 0; i < 600; ++i) {
+      st = d.get_json("/api/status");
+      if (st.is_object() && st["recorder"]["state"] == "idle" &&
+          st["recorder"].contains("last_error"))
+        break;
+      std::this_thread::sleep_for(50ms);
+    }
+    ASSERT_TRUE(st.is_object());
+    const auto rec = st["recorder"];
+    EXPECT_FALSE(rec["recording"].get<bool>()) << rec.dump();
+    EXPECT_NE(rec.value("last_error", std::string()).find("No space left on device"),
+              std::string::npos)
+        << rec.dump();
+    const auto before = st.value("poses_out", 0ull);
+    std::this_thread::sleep_for(1s);
+    const auto after = d.get_json("/api/status").value("poses_out", 0ull);
+    EXPECT_GT(after, before + 60) << "the stage keeps streaming";
+    EXPECT_TRUE(fs::exists(mnt / "full" / "journal.tsj"));
+    EXPECT_FALSE(fs::exists(mnt / "full" / "take.json"));
+    d.child().signal(SIGTERM);
+    const auto rc = d.child().wait(5s);
+    ASSERT_TRUE(rc.has_value());
+  }
 }
 
 TEST(E2E, TakeInterruptedBySigkillIsRecovered) {
