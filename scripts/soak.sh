@@ -216,7 +216,12 @@ if [ "$died" = 0 ]; then
 fi
 exec 3>&-
 
-# fds and threads once the stalled client is gone and the last take is finalised.
+# fds and threads once the stalled client is gone and the last take is finalised (a take
+# finishes in the background after its stop: wait for the recorder to be idle).
+for _ in $(seq 120); do
+  curl -s --max-time 2 "$base/api/status" | grep -q '"state":"idle"' && break
+  sleep 0.5
+done
 sleep 2
 [ "$died" = 0 ] && read -r _ fds2 thr2 < <(sample)
 kill -TERM "$dpid" 2>/dev/null || true

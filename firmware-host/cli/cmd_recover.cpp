@@ -1,4 +1,7 @@
-// toonstage recover DIR: finalises takes whose daemon died mid-take (SIGKILL, power cut).
+// toonstage recover DIR: finishes takes whose journal the daemon left: a SIGTERM (the daemon
+// closes the journal and leaves the finish here), a SIGKILL or a power cut (up to the last
+// intact record; past a damaged one it resynchronises on the next). A take whose journal is
+// locked is live (a daemon records or finishes it) and is left alone.
 #include <cstdio>
 #include <filesystem>
 #include <memory>
@@ -47,12 +50,20 @@ static cli::CommandRegistrar reg(
         for (const auto& t : takes) {
           nlohmann::json s;
           const Status st = host::finalise_take(t, o, &s);
+          if (st.code() == Status::Code::kBusy && takes.size() > 1) {
+            std::printf("%s: skipped: %s\n", t.c_str(), st.message().c_str());
+            continue;  // a folder of takes: the live one is not an error
+          }
           if (!st) {
             std::fprintf(stderr, "toonstage recover: %s: %s\n", t.c_str(), st.message().c_str());
             ++failures;
             continue;
           }
           std::printf("%s: %s\n", t.c_str(), host::describe_finalised(s).c_str());
+          if (s["journal"].value("kept", false)) {
+            std::printf("%s: journal.tsj kept: its intact records end before its end (%s)\n",
+                        t.c_str(), s["journal"].value("tail", std::string()).c_str());
+          }
         }
         return failures == 0 ? 0 : 1;
       };

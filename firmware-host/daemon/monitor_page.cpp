@@ -87,7 +87,7 @@ async function status(){
    $("devices").innerHTML=row(["device","state","fps","drops","errors"],1)+s.devices.map(d=>row([esc(d.name),"<span class="+(d.state==="streaming"||d.state==="running"?"ok":"warn")+">"+esc(d.state)+"</span>",d.fps.toFixed(1),d.drops,d.errors])).join("");
    $("queues").innerHTML=row(["queue","depth","dropped"],1)+s.queues.map(q=>row([esc(q.name),q.depth+"/"+q.capacity,q.dropped])).join("");
    $("stages").innerHTML=row(["stage","p50 ms","p99 ms","p99.9 ms"],1)+s.stages.map(t=>row([esc(t.name),t.p50_ms.toFixed(2),t.p99_ms.toFixed(2),t.p999_ms.toFixed(2)])).join("");
-   $("takestate").textContent=s.recorder.recording?("recording "+s.recorder.take+" ("+s.recorder.frames+" frames)"):"idle";
+   $("takestate").textContent=(s.recorder.recording?("recording "+s.recorder.take+" ("+s.recorder.frames+" frames)"):"idle")+(s.recorder.finishing||[]).map(f=>"; finishing "+f.take+" "+Math.round(100*f.progress)+"%").join("")+(s.recorder.last_error?"; "+s.recorder.last_error:"");
   }catch(e){$("state").textContent="unreachable";$("state").className="bad";}}
 setInterval(status,1000); status();
 async function send(method,url,body){

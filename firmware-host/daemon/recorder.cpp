@@ -502,8 +502,8 @@ Status finalise_take(const std::filesystem::path& take_dir, const FinaliseOption
                    {"marker_filled_frames", c3d_filled},
                    {"marker_late_frames", c3d_late}};
   s["toon_frames"] = toon;  // written (none with video "none"), held frames included
-  s["marker_frames"] = marker_frames;
-  s["journal_toon_frames"] = journal_toon;  // held by the journal, written or not
+  s["marker_frames"] = marker_frames + c3d_filled;  // C3D frames, occluded ones in gaps included
+  s["journal_toon_frames"] = journal_toon;          // held by the journal, written or not
   s["journal_marker_frames"] = journal_markers;
   s["video"] = options.video;
   s["bad_records"] = bad_poses + bad_toon;
@@ -561,6 +561,10 @@ std::string describe_finalised(const nlohmann::json& s) {
   out += "; marker frames: " + n("journal_marker_frames") + " in the journal, " +
          n("marker_frames") + " written";
   if (s.contains("files") && s["files"].contains("markers")) out += " to markers.c3d";
+  if (s.contains("timeline")) {
+    const auto filled = s["timeline"].value("filled_frames", std::uint64_t{0});
+    if (filled > 0) out += "; " + std::to_string(filled) + " frames held over gaps";
+  }
   if (s.value("recovered", false)) out += "; recovered from an unfinished journal";
   return out;
 }

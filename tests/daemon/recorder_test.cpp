@@ -408,6 +408,9 @@ TEST(Recorder, AGapInTheSourceIsHeldSoTheBvhC3dAndVideoStayAligned) {
   EXPECT_EQ(meta["timeline"]["gaps"][0]["frames"], 24);
   const auto c3d = motion::read_c3d(take / "markers.c3d");
   EXPECT_EQ(c3d.frame_count(), clip.frame_count());
+  EXPECT_EQ(meta["marker_frames"], 120) << "what the C3D holds";
+  EXPECT_EQ(meta["timeline"]["marker_filled_frames"], 24);
+  EXPECT_EQ(meta["journal_marker_frames"], 96);
   cv::VideoCapture cap((take / "toon.avi").string(), cv::CAP_OPENCV_MJPEG);
   ASSERT_TRUE(cap.isOpened());
   EXPECT_EQ(static_cast<int>(cap.get(cv::CAP_PROP_FRAME_COUNT)), 30) << "1 s at 30 fps";
