@@ -623,3 +623,40 @@ TEST(Recorder, AFullDiskStopsTheTakeWithAClearErrorAndKeepsTheJournal) {
   ASSERT_TRUE(finalise_take(dir.path() / "tight", {}, &s)) << s.dump();
   EXPECT_EQ(s["toon_frames"], 10);
 }
+
+// SIGTERM while a take finishes: the finish stops at the next record, its .part files go, the
+// journal stays and `toonstage recover` finishes it later.
+TEST(Recorder, ShutdownInterruptsAFinishAndKeepsTheJournal) {
+  test::TempDir dir;
+  RecorderOptions o;
+  o.directory = dir.path();
+  o.queue_frames = 100000;
+  o.finalise.video = "png";  // the slow writer: a PNG encode per frame
+  Recorder rec(o);
+  const TakeSetup ts = setup();
+  ASSERT_TRUE(rec.start("cut", ts, nullptr));
+  const auto jpeg = noisy_jpeg(640, 360, 6);
+  for (std::uint64_t i = 0; i < 2400; ++i) {
+    auto p = std::const_pointer_cast<RecordItem>(pose(i, ts.skeleton.channel_count()));
+    rec.submit(p);
+    if (i % 4 == 0) rec.submit(toon_at(i, p->capture_ns, jpeg));
+  }
+  ASSERT_TRUE(wait_for([&] { return rec.status()["toon_frames"].get<int>() == 600; }, 30000));
+  ASSERT_TRUE(rec.stop(nullptr));
+  ASSERT_TRUE(wait_for([&] {
+    const auto st = rec.status();
+    return !st["finishing"].empty() && st["finishing"][0]["progress"].get<double>() > 0.05;
+  }));
+  const auto t0 = std::chrono::steady_clock::now();
+  rec.shutdown();
+  EXPECT_LT(ms_since(t0), 1000.0);
+  const auto take = dir.path() / "cut";
+  EXPECT_TRUE(std::filesystem::exists(take / kJournalFile));
+  EXPECT_FALSE(std::filesystem::exists(take / "take.json"));
+  EXPECT_FALSE(std::filesystem::exists(take / "take.bvh.part"));
+  EXPECT_FALSE(std::filesystem::exists(take / "toon.part"));
+  nlohmann::json s;
+  ASSERT_TRUE(finalise_take(take, {}, &s)) << s.dump();
+  EXPECT_EQ(s["frames"], 2400);
+  EXPECT_FALSE(s["recovered"].get<bool>());
+}
