@@ -13,7 +13,7 @@ packages=(
   libsystemd-dev libegl-dev libgles-dev libgl1-mesa-dri libegl-mesa0 liblo-dev libassimp-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   # runtime test peers
-  aravis-tools liblo-tools chromium systemd iproute2 procps curl
+  aravis-tools liblo-tools chromium systemd iproute2 procps curl ffmpeg
 )
 
 missing=()
