@@ -463,6 +463,7 @@ Status finalise_take(const std::filesystem::path& take_dir, const FinaliseOption
     if (!io.is_ok()) break;
     io = fsync_path(m.first, false);
   }
+  if (toon == 0) fs::remove_all(png_part, ec);  // a PNG take with no toon frame
   if (io.is_ok() && toon > 0 && options.video == "png") {
     io = fsync_path(png_part, true);
     fs::remove_all(take_dir / "toon", ec);
@@ -892,6 +893,7 @@ nlohmann::json Recorder::list() const {
       if (!j.is_discarded()) {
         t["frames"] = j.value("frames", 0);
         t["duration_s"] = j.value("duration_s", 0.0);
+        if (j.contains("journal") && j["journal"].value("kept", false)) t["journal_kept"] = true;
       }
     } else if (std::filesystem::exists(e.path() / kJournalFile)) {
       t["state"] = "unfinished";
