@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Builds toonstage (Release) and runs the daemon on the simulated stage, from nothing on a fresh
 # Debian 12 machine (as root). Prints the monitor URL, records a 5 s demo take and keeps the
-# latest toon frame in the state directory it names; Ctrl-C or SIGTERM stops it cleanly (open
-# takes are finalised).
+# latest toon frame in the state directory it names; Ctrl-C or SIGTERM stops it cleanly (a take
+# still recording keeps its closed journal: `toonstage recover STATE/takes` finishes it).
 #   TOONSTAGE_STATE=DIR   state directory (default build/demo/state)
 #   TOONSTAGE_JOBS=N      build parallelism (default nproc)
 set -euo pipefail
