@@ -15,6 +15,7 @@ set(_host_sources
   latency_stats.cpp
   broadcaster.cpp
   auth.cpp
+  connection_gate.cpp
   monitor_server.cpp
   monitor_page.cpp
   osc_sender.cpp

@@ -45,8 +45,11 @@ const std::string& monitor_page_html() {
 "use strict";
 const $=id=>document.getElementById(id);
 let skeleton=null, pose=null, frames=0, lastRate=performance.now(), offsetNs=null;
-const tok=$("token"); tok.value=localStorage.getItem("toonstage-token")||"";
-tok.onchange=()=>localStorage.setItem("toonstage-token",tok.value);
+// The token lives in this tab only (sessionStorage): localStorage outlives the tab and any later
+// page of the same origin reads it. Copies an older page left in localStorage are removed.
+const tok=$("token"); try{localStorage.removeItem("toonstage-token");}catch(e){}
+tok.value=sessionStorage.getItem("toonstage-token")||"";
+tok.onchange=()=>sessionStorage.setItem("toonstage-token",tok.value);
 async function clock(){ // offset between the daemon's CLOCK_MONOTONIC and performance.now()
   const t0=performance.now(); const r=await fetch("/api/clock"); const j=await r.json(); const t1=performance.now();
   offsetNs=j.monotonic_ns-((t0+t1)/2)*1e6;}

@@ -1,13 +1,25 @@
 #include "firmware-host/daemon/monitor_server.hpp"
 
+#include <arpa/inet.h>
+#include <ifaddrs.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
 #include <chrono>
+#include <cstring>
 #include <map>
 #include <mutex>
+#include <set>
 
 #include "core/common/log.hpp"
 #include "core/common/thread_priority.hpp"
 #include "core/stage/frames.hpp"
 #include "firmware-host/daemon/auth.hpp"
+#include "firmware-host/daemon/connection_gate.hpp"
 
 // Last: it pulls in <resolv.h>, whose `_res` macro breaks Eigen headers included after it.
 #include <httplib.h>
@@ -37,6 +49,133 @@ int http_status(const Status& s) {
     default: return 500;
   }
 }
+// A Host header value as a name to compare: lower case, without the port and a trailing dot;
+// "[::1]:8080" -> "::1".
+std::string host_key(std::string h) {
+  for (char& c : h) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (!h.empty() && h.front() == '[') {
+    const std::size_t e = h.find(']');
+    h = e == std::string::npos ? h.substr(1) : h.substr(1, e - 1);
+  } else if (std::count(h.begin(), h.end(), ':') == 1) {
+    h.erase(h.find(':'));
+  }
+  while (!h.empty() && h.back() == '.') h.pop_back();
+  return h;
+}
+
+bool is_wildcard(const std::string& bind) {
+  return bind.empty() || bind == "0.0.0.0" || bind == "::" || bind == "[::]";
+}
+
+// The names a request may carry in Host. A browser sends the name it resolved; a page of
+// another origin that rebinds its own name to this address sends that name, so only names
+// (and addresses) of this monitor are served.
+std::set<std::string> allowed_host_names(const MonitorOptions& o) {
+  std::set<std::string> names{"localhost", "127.0.0.1", "::1"};
+  if (!is_wildcard(o.bind)) names.insert(host_key(o.bind));
+  char host[256] = {};
+  if (::gethostname(host, sizeof host - 1) == 0 && host[0] != 0) {
+    const std::string h = host_key(host);
+    names.insert(h);
+    names.insert(h.substr(0, h.find('.')));
+  }
+  if (is_wildcard(o.bind)) {
+    ifaddrs* ifs = nullptr;
+    if (::getifaddrs(&ifs) == 0) {
+      for (ifaddrs* i = ifs; i; i = i->ifa_next) {
+        if (!i->ifa_addr) continue;
+        char buf[INET6_ADDRSTRLEN] = {};
+        if (i->ifa_addr->sa_family == AF_INET) {
+          ::inet_ntop(AF_INET, &reinterpret_cast<const sockaddr_in*>(i->ifa_addr)->sin_addr, buf,
+                      sizeof buf);
+        } else if (i->ifa_addr->sa_family == AF_INET6) {
+          ::inet_ntop(AF_INET6, &reinterpret_cast<const sockaddr_in6*>(i->ifa_addr)->sin6_addr, buf,
+                      sizeof buf);
+        }
+        if (buf[0]) names.insert(host_key(std::string("[") + buf + "]"));
+      }
+      ::freeifaddrs(ifs);
+    }
+  }
+  for (const auto& n : o.allowed_hosts) {
+    std::string k = host_key(n);
+    if (k.find(':') != std::string::npos && n.front() != '[') k = host_key("[" + n + "]");
+    if (!k.empty()) names.insert(k);
+  }
+  return names;
+}
+
+// httplib::Server's request parser, routing and response writer, fed by the gate: the whole
+// request is already in memory, so reading never waits for the client. One request per
+// connection.
+class GatedHttpServer : public httplib::Server {
+ public:
+  void serve(httplib::Stream& strm) {
+    bool closed = true;
+    process_request(strm, true, closed, nullptr);
+  }
+  // cpp-httplib ends chunked streams once its listening socket is invalid (its shutdown test).
+  void set_serving(bool on, int fd) { svr_sock_ = on ? fd : INVALID_SOCKET; }
+};
+
+// The admitted connection as cpp-httplib's Stream. A plain response must be written by the
+// request's deadline; a stream (SSE, MJPEG) only within the write timeout per write.
+class GateStream final : public httplib::Stream {
+ public:
+  GateStream(ConnectionGate::Connection& c, std::chrono::steady_clock::time_point deadline)
+      : c_(c), deadline_(deadline) {}
+  bool is_readable() const override { return pos_ < c_.request.size(); }
+  bool is_writable() const override { return wait_writable(); }
+  ssize_t read(char* ptr, size_t size) override {
+    const std::size_t n = std::min(size, c_.request.size() - pos_);
+    std::memcpy(ptr, c_.request.data() + pos_, n);
+    pos_ += n;
+    return static_cast<ssize_t>(n);
+  }
+  ssize_t write(const char* ptr, size_t size) override {
+    for (;;) {
+      const ssize_t n = ::send(c_.fd, ptr, size, MSG_NOSIGNAL | MSG_DONTWAIT);
+      if (n >= 0) return n;
+      if (errno == EINTR) continue;
+      if ((errno != EAGAIN && errno != EWOULDBLOCK) || !wait_writable()) return -1;
+    }
+  }
+  void get_remote_ip_and_port(std::string& ip, int& port) const override {
+    ip = c_.peer;
+    port = c_.peer_port;
+  }
+  void get_local_ip_and_port(std::string& ip, int& port) const override {
+    ip.clear();
+    port = 0;
+  }
+  socket_t socket() const override { return c_.fd; }
+  void set_streaming() { streaming_ = true; }
+
+ private:
+  bool wait_writable() const {
+    using namespace std::chrono;
+    milliseconds wait = kWriteTimeout;
+    if (!streaming_) {
+      wait = std::min(wait, duration_cast<milliseconds>(deadline_ - steady_clock::now()));
+      if (wait.count() <= 0) return false;
+    }
+    pollfd p{c_.fd, POLLOUT, 0};
+    return ::poll(&p, 1, static_cast<int>(wait.count())) == 1 && (p.revents & POLLOUT) &&
+           !(p.revents & (POLLERR | POLLHUP));
+  }
+  static constexpr std::chrono::milliseconds kWriteTimeout{5000};
+  ConnectionGate::Connection& c_;
+  std::chrono::steady_clock::time_point deadline_;
+  std::size_t pos_ = 0;
+  bool streaming_ = false;
+};
+
+// The stream of the request this worker serves (its handlers mark a stream as one).
+thread_local GateStream* t_stream = nullptr;
+void mark_streaming() {
+  if (t_stream) t_stream->set_streaming();
+}
+
 #if defined(__SANITIZE_THREAD__)
 // ThreadSanitizer builds only. The compiled part of cpp-httplib (not instrumented) builds
 // function-local static regexes (Server::parse_request_line's) on the first request, in whichever
@@ -64,12 +203,17 @@ void warm_up_httplib_statics() {
 
 struct MonitorServer::Impl {
   Impl(const MonitorOptions& o)
-      : mjpeg(o.max_clients, o.client_buffer), sse(o.max_clients, o.client_buffer) {}
-  httplib::Server server;
+      : mjpeg(o.max_clients, o.client_buffer),
+        sse(o.max_clients, o.client_buffer),
+        allowed_hosts(allowed_host_names(o)) {}
+  GatedHttpServer server;
+  std::unique_ptr<ConnectionGate> gate;
   Broadcaster mjpeg;
   Broadcaster sse;
   std::atomic<std::size_t> streaming{0};
-  std::atomic<std::uint64_t> requests{0}, unauthorized{0}, bad_requests{0}, rejected{0};
+  std::atomic<std::uint64_t> requests{0}, unauthorized{0}, bad_requests{0}, rejected{0},
+      wrong_host{0};
+  std::set<std::string> allowed_hosts;
   std::atomic<bool> stopping{false};
   LatencyStats event_write{4096}, toon_write{1024};
   // The handlers of the methods cpp-httplib 0.11 reads a request body for, by "METHOD /path":
@@ -94,17 +238,14 @@ Status MonitorServer::start() {
   const MonitorOptions& opt = options_;
   MonitorHandlers& h = handlers_;
 
-  // Nagle + delayed ACK otherwise stall every small response by ~40 ms (NOTES.md).
-  svr.set_tcp_nodelay(true);
+  // The gate (connection_gate.hpp) accepts, bounds and reads every request (TCP_NODELAY on
+  // each: Nagle + delayed ACK otherwise stall every small response by ~40 ms, NOTES.md).
   svr.set_payload_max_length(opt.max_request_bytes);
-  svr.set_read_timeout(5, 0);
-  svr.set_write_timeout(5, 0);
-  svr.set_keep_alive_max_count(100);
-  svr.set_keep_alive_timeout(5);
-  // Streaming clients each hold a worker; keep some for plain requests beyond the limit.
-  const std::size_t workers = opt.max_clients * 2 + 4;
-  svr.new_task_queue = [workers] { return new httplib::ThreadPool(workers); };
-  svr.set_default_headers({{"X-Content-Type-Options", "nosniff"}, {"Cache-Control", "no-store"}});
+  // No other origin may frame the page: its controls would be clickjacked.
+  svr.set_default_headers({{"X-Content-Type-Options", "nosniff"},
+                           {"Cache-Control", "no-store"},
+                           {"X-Frame-Options", "DENY"},
+                           {"Content-Security-Policy", "frame-ancestors 'none'"}});
   // A request without Content-Length or Transfer-Encoding has no body (RFC 9112 6.3), but
   // cpp-httplib 0.11 reads a POST/PUT/PATCH/DELETE body "until the connection closes" then: a
   // plain `curl -X POST .../api/takes/stop` waited out the 5 s read timeout and got 400, so the
@@ -112,6 +253,16 @@ Status MonitorServer::start() {
   // dispatched here, with their empty body, before httplib tries to read one.
   svr.set_pre_routing_handler([impl](const httplib::Request& req, httplib::Response& res) {
     impl->requests.fetch_add(1, std::memory_order_relaxed);
+    // DNS rebinding: a page of another origin whose name now resolves here sends its own name.
+    // (No Host at all is no browser's request, so no page's.)
+    if (req.has_header("Host") &&
+        !impl->allowed_hosts.count(host_key(req.get_header_value("Host")))) {
+      impl->wrong_host.fetch_add(1, std::memory_order_relaxed);
+      error_reply(res, 421,
+                  "Host '" + req.get_header_value("Host") +
+                      "' is not a name of this monitor (add it to monitor.allowed_hosts)");
+      return httplib::Server::HandlerResponse::Handled;
+    }
     const bool body_method = req.method == "POST" || req.method == "PUT" || req.method == "PATCH" ||
                              req.method == "DELETE" || req.method == "PRI";
     if (!body_method || req.has_header("Content-Length") || req.has_header("Transfer-Encoding"))
@@ -211,6 +362,7 @@ Status MonitorServer::start() {
       impl->streaming.fetch_sub(1);
       return error_reply(res, 503, "too many streaming clients");
     }
+    mark_streaming();
     // A viewer that leaves is only noticed when a write to its socket fails. While no frame is
     // published (a stalled camera or renderer) nothing was written, so a viewer that left then
     // kept its worker, its socket and its streaming slot until the next frame, or for good.
@@ -245,55 +397,64 @@ Status MonitorServer::start() {
         [impl](bool) { impl->streaming.fetch_sub(1); });
   });
 
-  svr.Get("/events", [impl, reserve_client, &h](const httplib::Request&, httplib::Response& res) {
-    if (!reserve_client()) return error_reply(res, 503, "too many streaming clients");
-    std::shared_ptr<Broadcaster::Subscription> sub = impl->sse.subscribe(false);
-    if (!sub) {
-      impl->streaming.fetch_sub(1);
-      return error_reply(res, 503, "too many streaming clients");
-    }
-    auto first = std::make_shared<std::string>("retry: 1000\n\n");
-    if (h.skeleton_json) {
-      const std::string sk = h.skeleton_json();
-      if (!sk.empty()) *first += "event: skeleton\ndata: " + sk + "\n\n";
-    }
-    auto idle = std::make_shared<int>(0);
-    res.set_chunked_content_provider(
-        "text/event-stream",
-        [impl, sub, first, idle](std::size_t, httplib::DataSink& sink) {
-          if (!first->empty()) {
-            // Each pose wakes this worker: while it streams, it is latency-critical
-            // (thread_priority.hpp); the releaser below gives the pool thread back as it was.
-            make_thread_latency_critical(latency_critical_priority());
-            const bool ok = sink.write(first->data(), first->size());
-            first->clear();
-            if (!ok) return false;
-          }
-          auto m = sub->queue().pop(250ms);
-          if (!m) {
-            if (sub->queue().closed() || impl->stopping) {
-              sink.done();
-              return true;
+  svr.Get("/events",
+          [impl, reserve_client, &h, &opt](const httplib::Request& req, httplib::Response& res) {
+            if (!reserve_client()) return error_reply(res, 503, "too many streaming clients");
+            std::shared_ptr<Broadcaster::Subscription> sub = impl->sse.subscribe(false);
+            if (!sub) {
+              impl->streaming.fetch_sub(1);
+              return error_reply(res, 503, "too many streaming clients");
             }
-            // A comment every second finds clients that went away without a FIN.
-            if (++*idle >= 4) {
-              *idle = 0;
-              static const char ping[] = ": ping\n\n";
-              return sink.write(ping, sizeof ping - 1);
+            mark_streaming();
+            // Only a client with the bearer token gets a real-time writer: SCHED_FIFO threads
+            // preempt the pose path's own, so a stranger must not be able to make max_clients of
+            // them. (A browser's EventSource sends no Authorization header: the page's stream is
+            // served by a normal thread; consumers that need the pose path's latency present the
+            // token.)
+            const bool realtime = bearer_matches(req.get_header_value("Authorization"), opt.token);
+            auto first = std::make_shared<std::string>("retry: 1000\n\n");
+            if (h.skeleton_json) {
+              const std::string sk = h.skeleton_json();
+              if (!sk.empty()) *first += "event: skeleton\ndata: " + sk + "\n\n";
             }
-            return true;
-          }
-          *idle = 0;
-          if (!sink.write((*m)->bytes.data(), (*m)->bytes.size())) return false;
-          if ((*m)->origin_ns > 0)
-            impl->event_write.add(stage::monotonic_now_ns() - (*m)->origin_ns);
-          return true;
-        },
-        [impl](bool) {
-          make_thread_normal();
-          impl->streaming.fetch_sub(1);
-        });
-  });
+            auto idle = std::make_shared<int>(0);
+            res.set_chunked_content_provider(
+                "text/event-stream",
+                [impl, sub, first, idle, realtime](std::size_t, httplib::DataSink& sink) {
+                  if (!first->empty()) {
+                    // Each pose wakes this worker: while it streams an authenticated client's
+                    // events, it is latency-critical (thread_priority.hpp); the releaser below
+                    // gives the pool thread back as it was.
+                    if (realtime) make_thread_latency_critical(latency_critical_priority());
+                    const bool ok = sink.write(first->data(), first->size());
+                    first->clear();
+                    if (!ok) return false;
+                  }
+                  auto m = sub->queue().pop(250ms);
+                  if (!m) {
+                    if (sub->queue().closed() || impl->stopping) {
+                      sink.done();
+                      return true;
+                    }
+                    // A comment every second finds clients that went away without a FIN.
+                    if (++*idle >= 4) {
+                      *idle = 0;
+                      static const char ping[] = ": ping\n\n";
+                      return sink.write(ping, sizeof ping - 1);
+                    }
+                    return true;
+                  }
+                  *idle = 0;
+                  if (!sink.write((*m)->bytes.data(), (*m)->bytes.size())) return false;
+                  if ((*m)->origin_ns > 0)
+                    impl->event_write.add(stage::monotonic_now_ns() - (*m)->origin_ns);
+                  return true;
+                },
+                [impl, realtime](bool) {
+                  if (realtime) make_thread_normal();
+                  impl->streaming.fetch_sub(1);
+                });
+          });
 
   svr.Get("/api/status", [&h](const httplib::Request&, httplib::Response& res) {
     if (!h.status) return error_reply(res, 503, "status unavailable");
@@ -364,16 +525,26 @@ Status MonitorServer::start() {
     json_reply(res, 200, out);
   });
 
-  if (opt.port == 0) {
-    port_ = svr.bind_to_any_port(opt.bind);
-    if (port_ <= 0) return {Status::Code::kIo, "cannot bind " + opt.bind + " (any port)"};
-  } else {
-    if (!svr.bind_to_port(opt.bind, opt.port)) {
-      return {Status::Code::kBusy, "cannot bind " + opt.bind + ":" + std::to_string(opt.port) +
-                                       " (in use, or not an address of this machine)"};
-    }
-    port_ = opt.port;
-  }
+  GateLimits limits;
+  limits.max_connections = opt.max_connections;
+  limits.max_connections_per_client = opt.max_connections_per_client;
+  limits.max_header_bytes = opt.max_header_bytes;
+  limits.max_headers = opt.max_headers;
+  limits.max_body_bytes = opt.max_request_bytes;
+  limits.request_timeout = opt.request_timeout;
+  // Streams hold a worker each (at most max_clients); plain requests are served from memory in
+  // microseconds, so a few more workers serve them.
+  const std::size_t workers = opt.max_clients + 4;
+  const auto timeout = opt.request_timeout;
+  impl->gate = std::make_unique<ConnectionGate>(
+      limits, workers, [impl, timeout](ConnectionGate::Connection& c) {
+        GateStream strm(c, std::chrono::steady_clock::now() + timeout);
+        t_stream = &strm;
+        impl->server.serve(strm);
+        t_stream = nullptr;
+      });
+  if (Status s = impl->gate->bind(opt.bind, opt.port); !s) return s;
+  port_ = impl->gate->port();
   if (!is_loopback_address(opt.bind)) {
     logger->warn(
         "monitor bound to {}:{}, wider than loopback: anyone on that network can watch; "
@@ -383,19 +554,21 @@ Status MonitorServer::start() {
 #if defined(__SANITIZE_THREAD__)
   warm_up_httplib_statics();
 #endif
-  thread_ = std::thread([&svr] { svr.listen_after_bind(); });
-  for (int i = 0; i < 200 && !svr.is_running(); ++i) std::this_thread::sleep_for(5ms);
+  svr.set_serving(true, impl->gate->listen_fd());
+  impl->gate->start();
+  started_ = true;
   logger->info("monitor on http://{}:{}/", opt.bind, port_);
   return Status::ok();
 }
 
 void MonitorServer::stop() {
-  if (!thread_.joinable()) return;
+  if (!started_) return;
+  started_ = false;
   impl_->stopping = true;
   impl_->mjpeg.close_all();
   impl_->sse.close_all();
-  impl_->server.stop();
-  thread_.join();
+  impl_->server.set_serving(false, -1);
+  impl_->gate->stop();
 }
 
 void MonitorServer::publish_jpeg(const std::string& jpeg, std::int64_t due_ns) {
@@ -436,6 +609,15 @@ MonitorCounters MonitorServer::counters() const {
   c.requests = impl_->requests.load();
   c.unauthorized = impl_->unauthorized.load();
   c.bad_requests = impl_->bad_requests.load();
+  c.wrong_host = impl_->wrong_host.load();
+  if (impl_->gate) {
+    const GateCounters g = impl_->gate->counters();
+    c.open_connections = g.open_connections;
+    c.refused_connections = g.refused;
+    c.evicted_connections = g.evicted;
+    c.timed_out_requests = g.timed_out;
+    c.rejected_requests = g.rejected;
+  }
   return c;
 }
 

@@ -17,13 +17,19 @@
 // Every state-changing request needs "Authorization: Bearer TOKEN" (constant-time compare).
 // Request bodies are limited; errors are JSON {"error": "..."} with a 4xx code. Streaming
 // clients are bounded (503 beyond) and each has its own small drop-oldest buffer.
+// Connections go through a ConnectionGate (connection_gate.hpp): bounded per client address and
+// in total, a deadline per request, limited heads; a worker sees a request only once all of it
+// arrived. A request whose Host is not a name of this monitor gets 421 (DNS rebinding); every
+// response forbids framing.
 #include <nlohmann/json.hpp>
 
 #include <atomic>
+#include <chrono>
 #include <functional>
 #include <memory>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "core/common/error.hpp"
 #include "firmware-host/daemon/broadcaster.hpp"
@@ -39,6 +45,14 @@ struct MonitorOptions {
   std::size_t max_clients = 16;
   std::size_t client_buffer = 4;
   std::size_t max_request_bytes = 16384;
+  // Host header values accepted besides the built-in ones (the bind address, localhost,
+  // 127.0.0.1, ::1, this machine's hostname; with a wildcard bind, its interface addresses).
+  std::vector<std::string> allowed_hosts;
+  std::size_t max_connections = 128;
+  std::size_t max_connections_per_client = 32;
+  std::size_t max_header_bytes = 8192;
+  std::size_t max_headers = 64;
+  std::chrono::milliseconds request_timeout{5000};
 };
 
 // What the server asks the daemon for. Each may be empty (the endpoint then answers 503).
@@ -61,6 +75,12 @@ struct MonitorCounters {
   std::uint64_t client_drops = 0;  // frames/events a slow client never got
   std::uint64_t rejected_clients = 0;
   std::uint64_t requests = 0, unauthorized = 0, bad_requests = 0;
+  std::uint64_t wrong_host = 0;  // answered 421
+  std::size_t open_connections = 0;
+  // Refused at a connection bound, closed to make room, past the request deadline, or a head
+  // or body over its limit (connection_gate.hpp).
+  std::uint64_t refused_connections = 0, evicted_connections = 0, timed_out_requests = 0,
+                rejected_requests = 0;
 };
 
 class MonitorServer {
@@ -96,7 +116,7 @@ class MonitorServer {
   MonitorOptions options_;
   MonitorHandlers handlers_;
   std::unique_ptr<Impl> impl_;
-  std::thread thread_;
+  bool started_ = false;
   int port_ = 0;
 };
 

@@ -7,7 +7,11 @@
 #include <arpa/inet.h>
 #include <fcntl.h>
 #include <netinet/in.h>
+#include <poll.h>
+#include <sched.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
+#include <sys/syscall.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -17,6 +21,7 @@
 #include <mutex>
 #include <thread>
 
+#include "core/common/thread_priority.hpp"
 #include "core/stage/frames.hpp"
 #include "firmware-host/daemon/config.hpp"
 #include "firmware-host/daemon/monitor_server.hpp"
@@ -80,6 +85,60 @@ int raw_http_status(int port, const std::string& request, std::chrono::milliseco
   return status;
 }
 
+// A TCP connection to 127.0.0.1:`port` from the loopback source address `source` (any of
+// 127.0.0.0/8 is local on lo, no address needs adding), non-blocking when asked; -1 on failure.
+int connect_from(const char* source, int port, bool nonblocking = false) {
+  const int fd = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+  if (fd < 0) return -1;
+  sockaddr_in src{};
+  src.sin_family = AF_INET;
+  ::inet_pton(AF_INET, source, &src.sin_addr);
+  sockaddr_in dst{};
+  dst.sin_family = AF_INET;
+  dst.sin_port = htons(static_cast<std::uint16_t>(port));
+  dst.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  if (::bind(fd, reinterpret_cast<const sockaddr*>(&src), sizeof src) != 0 ||
+      ::connect(fd, reinterpret_cast<const sockaddr*>(&dst), sizeof dst) != 0) {
+    ::close(fd);
+    return -1;
+  }
+  if (nonblocking) ::fcntl(fd, F_SETFL, ::fcntl(fd, F_GETFL) | O_NONBLOCK);
+  return fd;
+}
+
+// Reads a whole response (until the server closes, or `timeout`); "" when none came.
+std::string read_response(int fd, std::chrono::milliseconds timeout) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  std::string got;
+  char buf[4096];
+  for (;;) {
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
+        deadline - std::chrono::steady_clock::now());
+    if (left.count() <= 0) break;
+    pollfd p{fd, POLLIN, 0};
+    if (::poll(&p, 1, static_cast<int>(left.count())) <= 0) break;
+    const ssize_t n = ::recv(fd, buf, sizeof buf, 0);
+    if (n <= 0) break;
+    got.append(buf, static_cast<std::size_t>(n));
+  }
+  return got;
+}
+
+int status_of(const std::string& response) {
+  return response.rfind("HTTP/1.1 ", 0) == 0 ? std::atoi(response.c_str() + 9) : 0;
+}
+
+// The scheduling policies of this process's threads.
+std::vector<int> thread_policies() {
+  std::vector<int> out;
+  for (const auto& e : std::filesystem::directory_iterator("/proc/self/task")) {
+    const int tid = std::atoi(e.path().filename().c_str());
+    const int pol = ::sched_getscheduler(tid);
+    if (pol >= 0) out.push_back(pol & ~SCHED_RESET_ON_FORK);
+  }
+  return out;
+}
+
 std::size_t entries(const char* dir) {
   std::size_t n = 0;
   for ([[maybe_unused]] const auto& e : std::filesystem::directory_iterator(dir)) ++n;
@@ -109,7 +168,7 @@ Resources resources_now() {
   return {entries("/proc/self/task"), entries("/proc/self/fd")};
 }
 Resources baseline(int port) {
-  EXPECT_EQ(raw_http_status(port, "GET /api/clock HTTP/1.1\r\nHost: x\r\n\r\n", 2s), 200);
+  EXPECT_EQ(raw_http_status(port, "GET /api/clock HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n", 2s), 200);
   std::this_thread::sleep_for(100ms);  // that connection's worker has closed its socket
   return resources_now();
 }
@@ -429,31 +488,34 @@ TEST(MonitorBodylessRequests, TakeStopWithoutContentLengthStopsTheTake) {
   const std::string auth = "Authorization: Bearer " + kToken + "\r\n";
   const Resources before = baseline(server.port());
   EXPECT_EQ(raw_http_status(server.port(),
-                            "POST /api/takes HTTP/1.1\r\nHost: x\r\n" + auth +
+                            "POST /api/takes HTTP/1.1\r\nHost: 127.0.0.1\r\n" + auth +
                                 "Content-Type: application/json\r\nContent-Length: 2\r\n\r\n{}",
                             2s),
             201);
   EXPECT_TRUE(recording);
   const auto t0 = std::chrono::steady_clock::now();
-  EXPECT_EQ(raw_http_status(server.port(),
-                            "POST /api/takes/stop HTTP/1.1\r\nHost: x\r\n" + auth + "\r\n", 3s),
-            200);
+  EXPECT_EQ(
+      raw_http_status(server.port(),
+                      "POST /api/takes/stop HTTP/1.1\r\nHost: 127.0.0.1\r\n" + auth + "\r\n", 3s),
+      200);
   EXPECT_LT(std::chrono::steady_clock::now() - t0, 2s);
   EXPECT_FALSE(recording);
   const Resources after = settle(before, 2s);
   EXPECT_LE(after.threads, before.threads);
   EXPECT_LE(after.fds, before.fds);
   // Without a body and a token, or on a path that does not exist: a prompt 4xx, not a wait.
-  EXPECT_EQ(raw_http_status(server.port(), "POST /api/takes/stop HTTP/1.1\r\nHost: x\r\n\r\n", 2s),
+  EXPECT_EQ(raw_http_status(server.port(),
+                            "POST /api/takes/stop HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n", 2s),
             401);
-  EXPECT_EQ(raw_http_status(server.port(), "POST /nope HTTP/1.1\r\nHost: x\r\n\r\n", 2s), 404);
-  EXPECT_EQ(
-      raw_http_status(server.port(), "PUT /api/params HTTP/1.1\r\nHost: x\r\n" + auth + "\r\n", 2s),
-      415);
+  EXPECT_EQ(raw_http_status(server.port(), "POST /nope HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n", 2s),
+            404);
+  EXPECT_EQ(raw_http_status(server.port(),
+                            "PUT /api/params HTTP/1.1\r\nHost: 127.0.0.1\r\n" + auth + "\r\n", 2s),
+            415);
   // An empty POST /api/takes starts a take with a generated name.
-  EXPECT_EQ(
-      raw_http_status(server.port(), "POST /api/takes HTTP/1.1\r\nHost: x\r\n" + auth + "\r\n", 2s),
-      201);
+  EXPECT_EQ(raw_http_status(server.port(),
+                            "POST /api/takes HTTP/1.1\r\nHost: 127.0.0.1\r\n" + auth + "\r\n", 2s),
+            201);
   nlohmann::json out;
   EXPECT_TRUE(h.stop_take(&out));
   server.stop();
@@ -491,4 +553,266 @@ TEST(OscSender, BundleArrivesAtALibloServer) {
   lo_server_thread_free(st);
   EXPECT_EQ(frames.load(), 3);
   EXPECT_EQ(positions.load(), 3);
+}
+
+// --- Exhaustion by unauthenticated clients (issue 16, item 8) ---------------------------------
+
+namespace {
+struct DefaultServer {
+  DefaultServer() {
+    MonitorOptions o;  // the shipped limits
+    o.port = 0;
+    o.token = kToken;
+    MonitorHandlers h;
+    h.status = [] { return nlohmann::json{{"state", "running"}}; };
+    h.skeleton_json = [] { return std::string(R"({"names":["a"],"parents":[-1]})"); };
+    server = std::make_unique<MonitorServer>(o, h);
+    EXPECT_TRUE(server->start());
+  }
+  ~DefaultServer() { server->stop(); }
+  int port() const { return server->port(); }
+  std::unique_ptr<MonitorServer> server;
+};
+
+const std::string kStatusRequest = "GET /api/status HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n";
+
+void close_all(std::vector<int>& fds) {
+  for (int fd : fds) ::close(fd);
+  fds.clear();
+}
+}  // namespace
+
+// The issue's measurement: 500 idle connections and 60 slowloris clients (a header line every
+// 100 ms, never the blank line) from 127.0.0.3; a client from 127.0.0.2 still gets /api/status
+// in under a second. With cpp-httplib's own accept loop each of them held one of the 36 workers
+// for a read timeout (5 s, renewed by every slow byte) and the new client queued behind them.
+TEST(MonitorLimits, IdleAndSlowClientsFromOneAddressDoNotStarveAnother) {
+  DefaultServer s;
+  std::vector<int> idle, slow;
+  for (int i = 0; i < 500; ++i) {
+    const int fd = connect_from("127.0.0.3", s.port(), true);
+    ASSERT_GE(fd, 0) << "connection " << i;
+    idle.push_back(fd);
+  }
+  for (int i = 0; i < 60; ++i) {
+    const int fd = connect_from("127.0.0.3", s.port(), true);
+    ASSERT_GE(fd, 0);
+    send_all(fd, "GET /api/status HTTP/1.1\r\nHost: 127.0.0.1\r\n");
+    slow.push_back(fd);
+  }
+  std::atomic<bool> stop{false};
+  std::thread dribble([&] {
+    for (int n = 0; !stop; ++n) {
+      const std::string line = "X-Slow-" + std::to_string(n) + ": a\r\n";
+      for (int fd : slow) ::send(fd, line.data(), line.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
+      std::this_thread::sleep_for(100ms);
+    }
+  });
+  std::this_thread::sleep_for(500ms);  // the attack is in place
+  double worst_ms = 0;
+  for (int i = 0; i < 5; ++i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const int fd = connect_from("127.0.0.2", s.port());
+    ASSERT_GE(fd, 0);
+    ASSERT_TRUE(send_all(fd, kStatusRequest));
+    const std::string r = read_response(fd, 3s);
+    ::close(fd);
+    const double ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    worst_ms = std::max(worst_ms, ms);
+    EXPECT_EQ(status_of(r), 200) << r;
+    EXPECT_NE(r.find("\"running\""), std::string::npos);
+    std::this_thread::sleep_for(100ms);
+  }
+  stop = true;
+  dribble.join();
+  std::printf(
+      "[ measure  ] /api/status from 127.0.0.2 under 500 idle + 60 slowloris "
+      "connections from 127.0.0.3: worst of 5 %.2f ms\n",
+      worst_ms);
+  ::testing::Test::RecordProperty("status_under_attack_worst_ms", std::to_string(worst_ms));
+  EXPECT_LT(worst_ms, 1000.0);
+  close_all(idle);
+  close_all(slow);
+}
+
+// Connections per client address are bounded: of 200 idle connections from one address, the
+// server closes all but its per-client limit at once (it kept every one before).
+TEST(MonitorLimits, ConnectionsPerClientAddressAreBounded) {
+  DefaultServer s;
+  std::vector<int> fds;
+  for (int i = 0; i < 200; ++i) {
+    const int fd = connect_from("127.0.0.3", s.port(), true);
+    ASSERT_GE(fd, 0);
+    fds.push_back(fd);
+  }
+  std::this_thread::sleep_for(500ms);
+  int closed = 0;
+  for (int fd : fds) {
+    char c;
+    if (::recv(fd, &c, 1, MSG_DONTWAIT) >= 0 || errno == ECONNRESET) ++closed;  // EOF/503/RST
+  }
+  EXPECT_GE(closed, 200 - 32);
+  EXPECT_LT(closed, 200);  // the first ones are kept (until they time out)
+  close_all(fds);
+  // Another address is not affected.
+  const int fd = connect_from("127.0.0.2", s.port());
+  ASSERT_TRUE(send_all(fd, kStatusRequest));
+  EXPECT_EQ(status_of(read_response(fd, 2s)), 200);
+  ::close(fd);
+}
+
+// A whole request has a deadline: a client that sends a header byte every 250 ms (never idle
+// for a read timeout) is cut off once the request deadline passes.
+TEST(MonitorLimits, AWholeRequestHasADeadline) {
+  DefaultServer s;
+  const int fd = connect_from("127.0.0.3", s.port(), true);
+  ASSERT_GE(fd, 0);
+  send_all(fd, "GET /api/status HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Slow: ");
+  const auto t0 = std::chrono::steady_clock::now();
+  bool closed = false;
+  while (std::chrono::steady_clock::now() - t0 < 12s) {
+    if (::send(fd, "a", 1, MSG_NOSIGNAL) != 1) {
+      closed = true;
+      break;
+    }
+    char buf[256];
+    const ssize_t n = ::recv(fd, buf, sizeof buf, MSG_DONTWAIT);
+    if (n == 0 || (n < 0 && errno != EAGAIN)) {
+      closed = true;
+      break;
+    }
+    if (n > 0) {
+      EXPECT_EQ(std::string(buf, 12), "HTTP/1.1 408");
+    }
+    std::this_thread::sleep_for(250ms);
+  }
+  const auto dt = std::chrono::steady_clock::now() - t0;
+  ::close(fd);
+  EXPECT_TRUE(closed);
+  EXPECT_LT(dt, 7s);  // the default deadline is 5 s
+}
+
+// Headers are limited in count and in bytes: 431, not a worker reading on.
+TEST(MonitorLimits, HeadersAreLimitedInCountAndBytes) {
+  DefaultServer s;
+  std::string many = "GET /api/status HTTP/1.1\r\nHost: 127.0.0.1\r\n";
+  for (int i = 0; i < 200; ++i) many += "X-" + std::to_string(i) + ": 1\r\n";
+  EXPECT_EQ(raw_http_status(s.port(), many + "\r\n", 2s), 431);
+  std::string big = "GET /api/status HTTP/1.1\r\nHost: 127.0.0.1\r\n";
+  for (int i = 0; i < 40; ++i)
+    big += "X-" + std::to_string(i) + ": " + std::string(500, 'b') + "\r\n";
+  EXPECT_EQ(raw_http_status(s.port(), big + "\r\n", 2s), 431);
+  // A large head that never ends is refused as soon as it passes the limit.
+  EXPECT_EQ(raw_http_status(s.port(), big, 2s), 431);
+  // An ordinary request still works.
+  EXPECT_EQ(raw_http_status(s.port(), kStatusRequest, 2s), 200);
+}
+
+// --- DNS rebinding and framing (issue 16, item 9) --------------------------------------------
+
+// A page on another origin reaches the monitor only through a name of its own (DNS rebinding:
+// evil.example resolved to 127.0.0.1). Such a Host is refused for every endpoint.
+TEST(MonitorHost, RequestsForAnotherHostAreRefused) {
+  DefaultServer s;
+  for (const char* path : {"/api/status", "/events", "/stream.mjpeg", "/", "/api/params"}) {
+    const std::string req = std::string("GET ") + path +
+                            " HTTP/1.1\r\nHost: evil.example:" + std::to_string(s.port()) +
+                            "\r\n\r\n";
+    EXPECT_EQ(raw_http_status(s.port(), req, 2s), 421) << path;
+  }
+  EXPECT_EQ(
+      raw_http_status(s.port(), "GET /api/status HTTP/1.1\r\nHost: 127.0.0.1.evil\r\n\r\n", 2s),
+      421);
+  // The monitor's own names: the bind address, loopback, the machine's hostname.
+  char host[256] = {};
+  ::gethostname(host, sizeof host - 1);
+  for (const std::string& h :
+       {std::string("127.0.0.1"), "127.0.0.1:" + std::to_string(s.port()), std::string("localhost"),
+        "LOCALHOST:" + std::to_string(s.port()), std::string("[::1]:8080"), std::string(host)}) {
+    EXPECT_EQ(raw_http_status(s.port(), "GET /api/status HTTP/1.1\r\nHost: " + h + "\r\n\r\n", 2s),
+              200)
+        << h;
+  }
+}
+
+TEST(MonitorHost, ConfiguredNamesAreAccepted) {
+  MonitorOptions o;
+  o.port = 0;
+  o.token = kToken;
+  o.allowed_hosts = {"stage-01.lan", "10.0.0.7"};
+  MonitorHandlers h;
+  h.status = [] { return nlohmann::json{{"state", "running"}}; };
+  MonitorServer server(o, h);
+  ASSERT_TRUE(server.start());
+  auto status_for = [&](const std::string& host) {
+    return raw_http_status(server.port(), "GET /api/status HTTP/1.1\r\nHost: " + host + "\r\n\r\n",
+                           2s);
+  };
+  EXPECT_EQ(status_for("stage-01.lan"), 200);
+  EXPECT_EQ(status_for("Stage-01.LAN.:8080"), 200);
+  EXPECT_EQ(status_for("10.0.0.7:8080"), 200);
+  EXPECT_EQ(status_for("stage-02.lan"), 421);
+  server.stop();
+}
+
+// No other origin may frame the page (clickjacking the controls).
+TEST_F(MonitorTest, ResponsesForbidFraming) {
+  auto c = client();
+  for (const char* path : {"/", "/api/status", "/nope"}) {
+    auto r = c.Get(path);
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->get_header_value("Content-Security-Policy"), "frame-ancestors 'none'") << path;
+    EXPECT_EQ(r->get_header_value("X-Frame-Options"), "DENY") << path;
+  }
+}
+
+// The page keeps the token for its tab only (sessionStorage), never in localStorage, which
+// outlives the tab and is readable by any later page of the same origin.
+TEST_F(MonitorTest, ThePageKeepsTheTokenOutOfLocalStorage) {
+  auto r = client().Get("/");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->body.find("localStorage.setItem"), std::string::npos);
+  EXPECT_EQ(r->body.find("localStorage.getItem"), std::string::npos);
+  EXPECT_NE(r->body.find("sessionStorage"), std::string::npos);
+}
+
+// An /events client without the token must not get a real-time (SCHED_FIFO) writer thread: a
+// stranger could otherwise make up to max_clients threads preempt the pose path.
+TEST(MonitorRealtime, OnlyAuthenticatedSseClientsGetARealtimeWriter) {
+  set_latency_critical_priority(10);
+  bool rt_allowed = false;
+  std::thread([&] {
+    rt_allowed = make_thread_latency_critical(10) == LatencyScheduling::kRealtime;
+  }).join();
+  if (!rt_allowed) {
+    set_latency_critical_priority(0);
+    GTEST_SKIP() << "SCHED_FIFO is refused here (no CAP_SYS_NICE / RLIMIT_RTPRIO)";
+  }
+  DefaultServer s;
+  auto fifo_threads = [] {
+    const auto p = thread_policies();
+    return std::count(p.begin(), p.end(), SCHED_FIFO);
+  };
+  auto open_events = [&](const std::string& extra) {
+    const int fd = connect_loopback(s.port(), false);
+    send_all(fd, "GET /events HTTP/1.1\r\nHost: 127.0.0.1\r\n" + extra + "\r\n");
+    char buf[512];
+    timeval tv{2, 0};
+    ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+    EXPECT_GT(::recv(fd, buf, sizeof buf, 0), 0);  // the stream started
+    std::this_thread::sleep_for(200ms);
+    return fd;
+  };
+  EXPECT_EQ(fifo_threads(), 0);
+  int fd = open_events("");
+  EXPECT_EQ(fifo_threads(), 0) << "an unauthenticated SSE client got a SCHED_FIFO thread";
+  ::close(fd);
+  fd = open_events("Authorization: Bearer wrong-token-0123456789\r\n");
+  EXPECT_EQ(fifo_threads(), 0);
+  ::close(fd);
+  fd = open_events("Authorization: Bearer " + kToken + "\r\n");
+  EXPECT_EQ(fifo_threads(), 1);
+  ::close(fd);
+  set_latency_critical_priority(0);
 }
