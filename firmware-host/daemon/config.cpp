@@ -364,6 +364,11 @@ DaemonConfig parse_config(const std::string& text, const std::string& file,
       static_cast<int>(mo.integer("client_buffer_frames", c.monitor.client_buffer_frames, 1, 64));
   c.monitor.max_request_bytes = static_cast<std::size_t>(mo.integer(
       "max_request_bytes", static_cast<std::int64_t>(c.monitor.max_request_bytes), 256, 1 << 20));
+  c.monitor.allowed_hosts = mo.string_list("allowed_hosts", c.monitor.allowed_hosts, 0, 64);
+  for (const auto& h : c.monitor.allowed_hosts) {
+    if (h.empty() || h.find_first_of(" \t/") != std::string::npos)
+      mo.fail("allowed_hosts", "'" + h + "' is not a host name or address");
+  }
 
   auto& o = s.at("osc");
   c.osc.enabled = o.boolean("enabled", c.osc.enabled);
@@ -504,6 +509,7 @@ std::vector<std::pair<std::string, std::string>> restart_values(const DaemonConf
   add("monitor.max_clients", c.monitor.max_clients);
   add("monitor.client_buffer_frames", c.monitor.client_buffer_frames);
   add("monitor.max_request_bytes", c.monitor.max_request_bytes);
+  add("monitor.allowed_hosts", c.monitor.allowed_hosts);
   add("osc.enabled", c.osc.enabled);
   add("osc.host", c.osc.host);
   add("osc.port", c.osc.port);

@@ -140,6 +140,9 @@ struct MonitorConfig {
   int max_clients = 16;
   int client_buffer_frames = 4;  // per-client queue of MJPEG frames / SSE events
   std::size_t max_request_bytes = 16384;
+  // Host names/addresses the monitor answers besides its own (bind address, localhost,
+  // 127.0.0.1, ::1, the hostname; with a wildcard bind, the interface addresses): 421 otherwise.
+  std::vector<std::string> allowed_hosts;
 };
 
 struct OscConfig {

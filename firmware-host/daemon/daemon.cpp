@@ -166,6 +166,7 @@ int run_daemon(const DaemonOptions& options) {
     mo.max_clients = static_cast<std::size_t>(config.monitor.max_clients);
     mo.client_buffer = static_cast<std::size_t>(config.monitor.client_buffer_frames);
     mo.max_request_bytes = config.monitor.max_request_bytes;
+    mo.allowed_hosts = config.monitor.allowed_hosts;
     MonitorHandlers h;
     h.status = [&, t_start]() {
       nlohmann::json j = pipeline.status();

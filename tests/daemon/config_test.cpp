@@ -102,6 +102,8 @@ TEST(Config, WrongTypesAreErrorsWithLine) {
   expect_error("osc:\n  enabled: perhaps\n", 2, "osc.enabled", "expected true or false");
   expect_error("filter: 3\n", 1, "filter", "expected a mapping");
   expect_error("monitor:\n  bind: [a, b]\n", 2, "monitor.bind", "expected a string");
+  expect_error("monitor:\n  allowed_hosts: [\"a b\"]\n", 2, "monitor.allowed_hosts",
+               "not a host name");
   expect_error("cameras: {a: 1}\n", 1, "cameras", "expected a list");
 }
 
@@ -231,6 +233,9 @@ TEST(ConfigReload, NamesTheKeysThatNeedARestart) {
                             "{sigma_s: 0.08}\nmonitor: {port: 9090}\n",
                             "t.yaml"));
   EXPECT_EQ(changed, (std::vector<std::string>{"cameras[0].fps", "render.width", "monitor.port"}));
+  EXPECT_EQ(keys_needing_restart(
+                running, parse_config(base + "monitor: {allowed_hosts: [stage.lan]}\n", "t.yaml")),
+            (std::vector<std::string>{"monitor.allowed_hosts"}));
   EXPECT_EQ(keys_needing_restart(running,
                                  parse_config("cameras:\n  - {name: c0}\n  - {name: c1}\nrender: "
                                               "{width: 640}\n",
