@@ -662,6 +662,32 @@ TEST(MonitorLimits, ConnectionsPerClientAddressAreBounded) {
   ::close(fd);
 }
 
+// At the total bound (128) the oldest connection still sending its request makes room: idle
+// connections from many addresses (20 each from 127.0.1.1-10, under the per-client bound) do
+// not lock a newcomer out.
+TEST(MonitorLimits, AtTheTotalBoundTheOldestUnfinishedRequestMakesRoom) {
+  DefaultServer s;
+  std::vector<int> fds;
+  for (int a = 1; a <= 10; ++a) {
+    const std::string src = "127.0.1." + std::to_string(a);
+    for (int i = 0; i < 20; ++i) {
+      const int fd = connect_from(src.c_str(), s.port(), true);
+      ASSERT_GE(fd, 0);
+      fds.push_back(fd);
+    }
+  }
+  for (int i = 0; i < 100 && s.server->counters().evicted_connections < 72; ++i)
+    std::this_thread::sleep_for(10ms);
+  const MonitorCounters c = s.server->counters();
+  EXPECT_LE(c.open_connections, 128u);
+  EXPECT_GE(c.evicted_connections, 72u);
+  const int fd = connect_from("127.0.0.2", s.port());
+  ASSERT_TRUE(send_all(fd, kStatusRequest));
+  EXPECT_EQ(status_of(read_response(fd, 2s)), 200);
+  ::close(fd);
+  close_all(fds);
+}
+
 // A whole request has a deadline: a client that sends a header byte every 250 ms (never idle
 // for a read timeout) is cut off once the request deadline passes.
 TEST(MonitorLimits, AWholeRequestHasADeadline) {

@@ -278,8 +278,17 @@ class Harness {
     // client side adds as little as it can. The daemon's own packet -> socket figure is
     // reported beside it.
     toonstage::make_thread_latency_critical(10);
+    // The daemon gives a real-time SSE writer only to a client with the bearer token (an
+    // unauthenticated stream, e.g. the page's, is served by a normal thread).
+    httplib::Headers auth;
+    if (!o_.token_file.empty()) {
+      std::ifstream in(o_.token_file);
+      std::string token;
+      if (in >> token) auth = {{"Authorization", "Bearer " + token}};
+    }
     while (!st_.stop) {
       httplib::Client cli(o_.host, o_.port);
+      cli.set_default_headers(auth);
       cli.set_tcp_nodelay(true);
       cli.set_read_timeout(5, 0);
       std::string buf;
