@@ -347,6 +347,7 @@ bool ConnectionGate::on_readable(Pending& p) {
   };
   const std::size_t cap = limits_.max_header_bytes + limits_.max_body_bytes + 1;
   char buf[16384];
+  bool eof = false;  // a client that half-closes after its request is still answered
   while (p.buf.size() < cap) {
     const std::size_t want = std::min(sizeof buf, cap - p.buf.size());
     const ssize_t n = ::recv(p.fd, buf, want, 0);
@@ -356,9 +357,18 @@ bool ConnectionGate::on_readable(Pending& p) {
     }
     if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) break;
     if (n < 0 && errno == EINTR) continue;
-    drop(p);  // closed or reset before the request was complete
-    return true;
+    if (n < 0) {
+      drop(p);  // reset
+      return true;
+    }
+    eof = true;
+    break;
   }
+  auto incomplete = [&] {
+    if (!eof) return false;
+    drop(p);  // closed before the request was complete
+    return true;
+  };
   if (p.head_end == 0) {
     std::size_t end = p.buf.find("\r\n\r\n");
     std::size_t term = 4;
@@ -370,7 +380,7 @@ bool ConnectionGate::on_readable(Pending& p) {
                       "the request head is limited to " + std::to_string(limits_.max_header_bytes) +
                           " bytes");
       }
-      return false;
+      return incomplete();
     }
     p.head_end = end + term;
     if (p.head_end > limits_.max_header_bytes) {
@@ -406,7 +416,7 @@ bool ConnectionGate::on_readable(Pending& p) {
       ::send(p.fd, kContinue, sizeof kContinue - 1, MSG_NOSIGNAL | MSG_DONTWAIT);
       p.expect_continue = false;
     }
-    return false;
+    return incomplete();
   }
   // Complete: to a worker. Bytes after the request (pipelining) are not served.
   ::epoll_ctl(epoll_fd_, EPOLL_CTL_DEL, p.fd, nullptr);

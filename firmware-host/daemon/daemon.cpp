@@ -183,11 +183,20 @@ int run_daemon(const DaemonOptions& options) {
                   {"bones", vmc.mapped_bones()}};
       if (monitor) {
         const auto c = monitor->counters();
-        j["monitor"] = {
-            {"bind", monitor->bind_address()},  {"port", monitor->port()},
-            {"mjpeg_clients", c.mjpeg_clients}, {"sse_clients", c.sse_clients},
-            {"client_drops", c.client_drops},   {"rejected_clients", c.rejected_clients},
-            {"requests", c.requests},           {"unauthorized", c.unauthorized}};
+        j["monitor"] = {{"bind", monitor->bind_address()},
+                        {"port", monitor->port()},
+                        {"mjpeg_clients", c.mjpeg_clients},
+                        {"sse_clients", c.sse_clients},
+                        {"client_drops", c.client_drops},
+                        {"rejected_clients", c.rejected_clients},
+                        {"requests", c.requests},
+                        {"unauthorized", c.unauthorized},
+                        {"wrong_host", c.wrong_host},
+                        {"open_connections", c.open_connections},
+                        {"refused_connections", c.refused_connections},
+                        {"evicted_connections", c.evicted_connections},
+                        {"timed_out_requests", c.timed_out_requests},
+                        {"rejected_requests", c.rejected_requests}};
         // The daemon's whole share of a pose's delay beyond L, up to the client's socket: from
         // the marker packet's receipt to the SSE write; and a toon frame's beyond its lookahead.
         j["monitor"]["pose_packet_to_socket"] = to_json(monitor->event_write_latency());

@@ -719,6 +719,16 @@ TEST(MonitorLimits, AWholeRequestHasADeadline) {
   EXPECT_LT(dt, 7s);  // the default deadline is 5 s
 }
 
+// A client that half-closes after sending its request (printf ... | nc -N) is still answered.
+TEST(MonitorLimits, AHalfClosedRequestIsAnswered) {
+  DefaultServer s;
+  const int fd = connect_from("127.0.0.2", s.port());
+  ASSERT_TRUE(send_all(fd, kStatusRequest));
+  ::shutdown(fd, SHUT_WR);
+  EXPECT_EQ(status_of(read_response(fd, 2s)), 200);
+  ::close(fd);
+}
+
 // Headers are limited in count and in bytes: 431, not a worker reading on.
 TEST(MonitorLimits, HeadersAreLimitedInCountAndBytes) {
   DefaultServer s;
