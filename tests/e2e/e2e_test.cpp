@@ -447,7 +447,11 @@ void expect_daemon_equals_cli(const fs::path& clip_file) {
   auto c = d.client();
   c.set_read_timeout(30, 0);
   std::string buffer;
-  c.Get("/events", [&](const char* data, std::size_t n) {
+  // With the token: this consumer needs every pose, so it gets the real-time SSE writer (an
+  // unauthenticated stream is served by a normal thread, which on a loaded 2-core box can fall
+  // more than client_buffer_frames behind and lose the oldest).
+  const httplib::Headers auth{{"Authorization", "Bearer " + d.token()}};
+  c.Get("/events", auth, [&](const char* data, std::size_t n) {
     buffer.append(data, n);
     std::size_t end;
     while ((end = buffer.find("\n\n")) != std::string::npos) {
