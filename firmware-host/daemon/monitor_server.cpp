@@ -178,22 +178,33 @@ void mark_streaming() {
 
 #if defined(__SANITIZE_THREAD__)
 // ThreadSanitizer builds only. The compiled part of cpp-httplib (not instrumented) builds
-// function-local static regexes (Server::parse_request_line's) on the first request, in whichever
-// pool worker serves it; the other workers then read them through the inline guard-byte check, an
-// acquire TSan cannot see, and report a race with the first worker's construction. Serving one
-// request on a throwaway server first builds them on a thread that is joined before our server's
-// listener (and so its workers) exists: the construction then happens-before every use.
+// function-local statics (Server::parse_request_line's regexes, the chunked writer's end
+// marker) on the first request that needs them, in whichever worker serves it; the other workers
+// then read them through the inline guard-byte check, an acquire TSan cannot see, and report a race
+// with the first worker's construction. Serving one request of each kind on a throwaway server
+// first builds them on a thread that is joined before our server's gate (and so its workers)
+// exists: the construction then happens-before every use.
 void warm_up_httplib_statics() {
   static std::once_flag once;
   std::call_once(once, [] {
     httplib::Server warm;
     warm.Get("/", [](const httplib::Request&, httplib::Response& res) { res.status = 204; });
+    // The chunked writer's end marker is a function-local static string too (built by the first
+    // stream that ends, read by every later one).
+    warm.Get("/chunked", [](const httplib::Request&, httplib::Response& res) {
+      res.set_chunked_content_provider("text/plain", [](std::size_t, httplib::DataSink& sink) {
+        sink.write("x", 1);
+        sink.done();
+        return true;
+      });
+    });
     const int port = warm.bind_to_any_port("127.0.0.1");
     if (port <= 0) return;
     std::thread t([&warm] { warm.listen_after_bind(); });
     for (int i = 0; i < 200 && !warm.is_running(); ++i) std::this_thread::sleep_for(5ms);
     httplib::Client c("127.0.0.1", port);
     c.Get("/");
+    c.Get("/chunked");
     warm.stop();
     t.join();
   });
