@@ -112,7 +112,11 @@ class Daemon {
     auto c = client();
     c.set_read_timeout(timeout_s, 0);
     std::string buffer;
-    c.Get("/events", [&](const char* data, std::size_t n) {
+    // With the token: these consumers need every event, so they get the real-time SSE writer
+    // (an unauthenticated stream is served by a normal thread, which on a loaded 2-core box can
+    // fall more than client_buffer_frames behind and lose the oldest).
+    const httplib::Headers auth{{"Authorization", "Bearer " + token()}};
+    c.Get("/events", auth, [&](const char* data, std::size_t n) {
       buffer.append(data, n);
       std::size_t end;
       while ((end = buffer.find("\n\n")) != std::string::npos) {
