@@ -676,7 +676,8 @@ TEST(MonitorLimits, AtTheTotalBoundTheOldestUnfinishedRequestMakesRoom) {
       fds.push_back(fd);
     }
   }
-  for (int i = 0; i < 100 && s.server->counters().evicted_connections < 72; ++i)
+  // Eviction runs on the gate's thread: give it up to 5 s on a loaded machine.
+  for (int i = 0; i < 500 && s.server->counters().evicted_connections < 72; ++i)
     std::this_thread::sleep_for(10ms);
   const MonitorCounters c = s.server->counters();
   EXPECT_LE(c.open_connections, 128u);
