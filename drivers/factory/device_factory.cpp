@@ -113,6 +113,15 @@ Status make_sync_line(const SyncSpec& spec, std::unique_ptr<SyncLine>* out) {
           spec.id + ": unknown sync backend '" + spec.backend + "' (gpiod)"};
 }
 
+Status make_surface_source(const std::string& backend, const SurfacePlaybackOptions& options,
+                           std::unique_ptr<SurfaceSource>* out) {
+  if (backend != "surface-playback")
+    return {Status::Code::kInvalidArgument,
+            options.id + ": unknown surface backend '" + backend + "' (surface-playback)"};
+  *out = std::make_unique<SurfacePlayback>(options);
+  return Status::ok();
+}
+
 std::vector<BackendInfo> backends() {
   bool usb = false, v4l2 = false, aravis = false;
 #ifdef TOONSTAGE_HAVE_LIBUSB
@@ -125,9 +134,10 @@ std::vector<BackendInfo> backends() {
   aravis = true;
 #endif
   const bool gpiod = make_libgpiod_line() != nullptr;
-  return {{"markers", "usb-hub", usb, false},       {"markers", "c3d-playback", true, false},
-          {"markers", "bvh-playback", true, false}, {"cameras", "v4l2", v4l2, false},
-          {"cameras", "aravis", aravis, false},     {"sync", "gpiod", gpiod, false}};
+  return {{"markers", "usb-hub", usb, false},          {"markers", "c3d-playback", true, false},
+          {"markers", "bvh-playback", true, false},    {"cameras", "v4l2", v4l2, false},
+          {"cameras", "aravis", aravis, false},        {"sync", "gpiod", gpiod, false},
+          {"surface", "surface-playback", true, false}};
 }
 
 bool is_backend(std::string_view device_class, std::string_view name) {

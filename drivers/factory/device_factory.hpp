@@ -7,6 +7,7 @@
 //   markers: "usb-hub", "c3d-playback", "bvh-playback"
 //   cameras: "v4l2", "aravis"
 //   sync:    "gpiod"
+//   surface: "surface-playback"
 #include <cstdint>
 #include <filesystem>
 #include <memory>
@@ -18,6 +19,7 @@
 #include "drivers/cameras/camera_device.hpp"
 #include "drivers/common/device.hpp"
 #include "drivers/markers/marker_source.hpp"
+#include "drivers/surfaces/surface_playback.hpp"
 #include "drivers/sync/sync_line.hpp"
 
 namespace toonstage::drivers {
@@ -54,6 +56,9 @@ struct SyncSpec {
 Status make_marker_source(const MarkerSourceSpec& spec, std::unique_ptr<MarkerSource>* out);
 Status make_camera(const CameraSpec& spec, std::unique_ptr<CameraDevice>* out);
 Status make_sync_line(const SyncSpec& spec, std::unique_ptr<SyncLine>* out);
+// The dense surface source: only "surface-playback" (the options' folder, rate, loop).
+Status make_surface_source(const std::string& backend, const SurfacePlaybackOptions& options,
+                           std::unique_ptr<SurfaceSource>* out);
 
 // The real backends, whether or not compiled in.
 std::vector<BackendInfo> backends();

@@ -113,6 +113,13 @@ Status make_sync_line(const SyncSpec& spec, std::unique_ptr<drivers::SyncLine>* 
   return unknown(spec.id, "sync", "sync", spec.backend);
 }
 
+Status make_surface_source(const std::string& backend,
+                           const drivers::SurfacePlaybackOptions& options,
+                           std::unique_ptr<drivers::SurfaceSource>* out) {
+  return drivers::make_surface_source(backend, options, out);  // no simulated backend: a file is
+                                                               // its own simulation
+}
+
 std::vector<drivers::BackendInfo> backends() {
   const auto real = drivers::backends();
   const auto simulated = sim::backends();

@@ -6,6 +6,7 @@
 //   markers: "usb-hub", "c3d-playback", "bvh-playback" (drivers) | "hub-emulator" (sim)
 //   cameras: "v4l2", "aravis" (drivers)                           | "sim" (sim)
 //   sync:    "gpiod" (drivers)                                    | "sim" (sim)
+//   surface: "surface-playback" (drivers)
 // A real backend compiled out by a TOONSTAGE_WITH_* option reports kUnsupported with the option
 // to turn on; an unknown name is kInvalidArgument and lists every backend of its class.
 #include <cstdint>
@@ -19,6 +20,7 @@
 #include "drivers/cameras/camera_device.hpp"
 #include "drivers/common/device.hpp"
 #include "drivers/markers/marker_source.hpp"
+#include "drivers/surfaces/surface_playback.hpp"
 #include "drivers/sync/sync_line.hpp"
 #include "sim/cameras/sim_camera.hpp"
 #include "sim/hub/hub_emulator.hpp"
@@ -78,6 +80,9 @@ Status make_marker_source(const MarkerSourceSpec& spec,
                           std::unique_ptr<drivers::MarkerSource>* out);
 Status make_camera(const CameraSpec& spec, std::unique_ptr<drivers::CameraDevice>* out);
 Status make_sync_line(const SyncSpec& spec, std::unique_ptr<drivers::SyncLine>* out);
+Status make_surface_source(const std::string& backend,
+                           const drivers::SurfacePlaybackOptions& options,
+                           std::unique_ptr<drivers::SurfaceSource>* out);
 
 // Every backend, real (drivers/) and simulated (sim/), in that order per class.
 std::vector<drivers::BackendInfo> backends();

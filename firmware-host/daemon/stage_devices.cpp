@@ -5,7 +5,6 @@
 
 #include "core/appearance/camera.hpp"
 #include "core/common/log.hpp"
-#include "drivers/surfaces/surface_playback.hpp"
 #include "sim/stage/performer_sources.hpp"
 
 namespace toonstage::host {
@@ -185,8 +184,9 @@ Status StageDevices::open() {
     so.loop = sc.loop;
     so.metres_per_unit = sc.metres_per_unit;
     so.realtime = options_.realtime;
-    surface_ = std::make_unique<drivers::SurfacePlayback>(so);
-    if (Status s = surface_->open(); !s) {
+    Status s = make_surface_source(sc.backend, so, &surface_);
+    if (s) s = surface_->open();
+    if (!s) {
       surface_error_ = s.message();
       logger->error("surface source: {}; the toon view shows the template instead", s.message());
       surface_.reset();
