@@ -59,32 +59,19 @@ Status SurfacePlayback::open() {
 }
 
 Status SurfacePlayback::start(SurfaceCallback on_frame) {
-  if (thread_.joinable()) return {Status::Code::kBusy, options_.id + ": already started"};
+  if (thread_.running()) return {Status::Code::kBusy, options_.id + ": already started"};
   if (Status s = open(); !s) return s;
   on_frame_ = std::move(on_frame);
-  {
-    std::lock_guard lock(mutex_);
-    stop_ = false;
-  }
   finished_ = false;
   health_.set_state(DeviceState::kStreaming);
-  thread_ = std::thread([this] { run(); });
+  thread_.start([this] { run(); });
   return Status::ok();
 }
 
 void SurfacePlayback::run() {
-  const stage::Nanos t0 = stage::monotonic_now_ns();
   for (std::uint64_t k = 0;; ++k) {
     if (!options_.loop && k >= static_cast<std::uint64_t>(frames_)) break;
-    const auto due =
-        t0 + static_cast<stage::Nanos>(std::llround(static_cast<double>(k) * 1e9 / rate_));
-    {
-      std::unique_lock lock(mutex_);
-      if (options_.realtime)
-        cv_.wait_until(lock, std::chrono::steady_clock::time_point(std::chrono::nanoseconds(due)),
-                       [this] { return stop_; });
-      if (stop_) return;
-    }
+    if (!thread_.wait_due(k, rate_, options_.realtime)) return;
     auto f = std::make_shared<SurfaceFrame>();
     f->source = options_.id;
     f->sequence = k;
@@ -106,13 +93,8 @@ void SurfacePlayback::run() {
 }
 
 void SurfacePlayback::stop() {
-  if (!thread_.joinable()) return;
-  {
-    std::lock_guard lock(mutex_);
-    stop_ = true;
-  }
-  cv_.notify_all();
-  thread_.join();
+  if (!thread_.running()) return;
+  thread_.stop();
   health_.set_state(reader_ ? DeviceState::kOpen : DeviceState::kClosed);
 }
 

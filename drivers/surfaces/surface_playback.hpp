@@ -5,12 +5,10 @@
 // read as they are due (a 20k-vertex OBJ parses in ~10 ms), not held in memory; a frame that
 // fails to read is reported (file and line) and skipped, the stream goes on.
 #include <atomic>
-#include <condition_variable>
 #include <filesystem>
 #include <memory>
-#include <mutex>
-#include <thread>
 
+#include "drivers/common/playback_thread.hpp"
 #include "drivers/surfaces/surface_source.hpp"
 
 namespace toonstage::surface {
@@ -58,10 +56,7 @@ class SurfacePlayback final : public SurfaceSource {
   int frames_ = 0;
   HealthTracker health_;
   SurfaceCallback on_frame_;
-  std::thread thread_;
-  std::mutex mutex_;
-  std::condition_variable cv_;
-  bool stop_ = false;
+  PlaybackThread thread_;
   std::atomic<bool> finished_{false};
 };
 

@@ -106,7 +106,7 @@ Status PlaybackMarkerSource::open() {
 }
 
 Status PlaybackMarkerSource::configure(const MarkerSettings& settings) {
-  if (thread_.joinable()) return {Status::Code::kBusy, options_.id + ": configure while playing"};
+  if (thread_.running()) return {Status::Code::kBusy, options_.id + ": configure while playing"};
   if (settings.trigger != MarkerTrigger::kFreeRun)
     return {Status::Code::kUnsupported, options_.id + ": a file cannot follow a trigger"};
   settings_ = settings;
@@ -114,34 +114,21 @@ Status PlaybackMarkerSource::configure(const MarkerSettings& settings) {
 }
 
 Status PlaybackMarkerSource::start(MarkerCallback on_frame) {
-  if (thread_.joinable()) return {Status::Code::kBusy, options_.id + ": already started"};
+  if (thread_.running()) return {Status::Code::kBusy, options_.id + ": already started"};
   if (Status s = open(); !s) return s;
   on_frame_ = std::move(on_frame);
-  {
-    std::lock_guard lock(mutex_);
-    stop_ = false;
-  }
   finished_ = false;
   health_.set_state(DeviceState::kStreaming);
-  thread_ = std::thread([this] { run(); });
+  thread_.start([this] { run(); });
   return Status::ok();
 }
 
 void PlaybackMarkerSource::run() {
   const double rate = settings_.rate_hz > 0 ? settings_.rate_hz : native_rate_;
-  const stage::Nanos t0 = stage::monotonic_now_ns();
   for (std::uint64_t k = 0;; ++k) {
     if (options_.max_frames && k >= options_.max_frames) break;
     if (!options_.loop && k >= frame_count()) break;
-    const auto due =
-        t0 + static_cast<stage::Nanos>(std::llround(static_cast<double>(k) * 1e9 / rate));
-    {
-      std::unique_lock lock(mutex_);
-      if (options_.realtime)
-        cv_.wait_until(lock, std::chrono::steady_clock::time_point(std::chrono::nanoseconds(due)),
-                       [this] { return stop_; });
-      if (stop_) return;
-    }
+    if (!thread_.wait_due(k, rate, options_.realtime)) return;
     auto f = std::make_shared<stage::MarkerFrame>();
     f->source = options_.id;
     f->sequence = k;
@@ -166,13 +153,8 @@ void PlaybackMarkerSource::run() {
 }
 
 void PlaybackMarkerSource::stop() {
-  if (!thread_.joinable()) return;
-  {
-    std::lock_guard lock(mutex_);
-    stop_ = true;
-  }
-  cv_.notify_all();
-  thread_.join();
+  if (!thread_.running()) return;
+  thread_.stop();
   health_.set_state(opened_ ? DeviceState::kOpen : DeviceState::kClosed);
 }
 

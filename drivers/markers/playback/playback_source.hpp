@@ -11,6 +11,7 @@
 #include <optional>
 #include <thread>
 
+#include "drivers/common/playback_thread.hpp"
 #include "drivers/markers/marker_source.hpp"
 
 namespace toonstage::drivers {
@@ -58,10 +59,7 @@ class PlaybackMarkerSource final : public MarkerSource {
   std::vector<std::vector<double>> poses_;  // ... and its frames
   HealthTracker health_;
   MarkerCallback on_frame_;
-  std::thread thread_;
-  std::mutex mutex_;
-  std::condition_variable cv_;
-  bool stop_ = false;
+  PlaybackThread thread_;
   std::atomic<bool> finished_{false};
   bool opened_ = false;
 };
