@@ -97,7 +97,7 @@ struct DeviceInfo {
 
 // One backend a factory can build (drivers/factory: the real ones; sim/stage: the simulated).
 struct BackendInfo {
-  std::string device_class;  // "markers", "cameras", "sync"
+  std::string device_class;  // "markers", "cameras", "sync", "surface"
   std::string name;
   bool compiled_in = true;
   bool simulated = false;

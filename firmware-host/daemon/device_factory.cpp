@@ -124,7 +124,7 @@ std::vector<drivers::BackendInfo> backends() {
   const auto real = drivers::backends();
   const auto simulated = sim::backends();
   std::vector<drivers::BackendInfo> out;
-  for (const char* c : {"markers", "cameras", "sync"}) {
+  for (const char* c : {"markers", "cameras", "sync", "surface"}) {
     for (const auto& b : real)
       if (b.device_class == c) out.push_back(b);
     for (const auto& b : simulated)

@@ -42,6 +42,7 @@ struct StageOptions {
   std::string extra;  // appended YAML (top-level sections not used above)
   std::string markers = "{backend: hub-emulator, rate_hz: 120}";
   bool cameras = true;
+  int client_buffer_frames = 0;  // 0: the default
 };
 
 std::string stage_yaml(const StageOptions& o) {
@@ -54,7 +55,11 @@ std::string stage_yaml(const StageOptions& o) {
       << ", backend: sim, width: 640, height: 480, fps: 30, triggered: true}\n";
   y << "sync: {backend: sim, rate_hz: 30}\n"
     << "render: {width: " << o.render_width << ", height: " << o.render_height << ", fps: 30}\n"
-    << "monitor: {bind: 127.0.0.1, port: 0}\n";
+    << "monitor: {bind: 127.0.0.1, port: 0"
+    << (o.client_buffer_frames > 0
+            ? ", client_buffer_frames: " + std::to_string(o.client_buffer_frames)
+            : std::string())
+    << "}\n";
   if (o.osc_port > 0) y << "osc: {enabled: true, host: 127.0.0.1, port: " << o.osc_port << "}\n";
   y << o.extra;
   return y.str();
@@ -562,8 +567,21 @@ void expect_daemon_equals_cli(const fs::path& clip_file) {
   StageOptions o;
   o.markers = "{backend: bvh-playback, file: \"" + clip_file.string() + "\", loop: false}";
   o.cameras = false;
+  // This client must see every pose: the largest per-client buffer (a loaded machine can hold
+  // its reads back a few frames).
+  o.client_buffer_frames = 64;
   Daemon d(o);
   ASSERT_TRUE(d.ready()) << d.child().log();
+  // Every pose event until the clip's last frame: the stream is read first (the clip plays from
+  // the daemon's start; its first pose comes one lookahead, 150 ms, later).
+  std::map<int, nlohmann::json> poses;
+  d.read_events([&](const std::string& kind, nlohmann::json& j) {
+    if (kind != "pose") return true;
+    const int frame = j["frame"].get<int>();  // before the move (C++17 evaluates `= x` first)
+    poses[frame] = std::move(j);
+    return poses.size() < static_cast<std::size_t>(clip.frame_count()) &&
+           !poses.count(clip.frame_count() - 1);
+  });
   // The skeleton of the pose stream: the BVH's non-end joints in file order.
   const auto sk = d.get_json("/api/skeleton");
   ASSERT_TRUE(sk.is_object());
@@ -573,17 +591,11 @@ void expect_daemon_equals_cli(const fs::path& clip_file) {
   ASSERT_EQ(sk["names"].size(), joints.size());
   for (std::size_t k = 0; k < joints.size(); ++k)
     EXPECT_EQ(sk["names"][k], clip.skeleton.joint(joints[k]).name);
-  // Every pose event until the clip's last frame.
-  std::map<int, nlohmann::json> poses;
-  d.read_events([&](const std::string& kind, nlohmann::json& j) {
-    if (kind != "pose") return true;
-    const int frame = j["frame"].get<int>();  // before the move (C++17 evaluates `= x` first)
-    poses[frame] = std::move(j);
-    return poses.size() < static_cast<std::size_t>(clip.frame_count()) &&
-           !poses.count(clip.frame_count() - 1);
-  });
+  int first_missing = -1;
+  for (int t = 0; t < clip.frame_count() && first_missing < 0; ++t)
+    if (!poses.count(t)) first_missing = t;
   ASSERT_EQ(poses.size(), static_cast<std::size_t>(clip.frame_count()))
-      << "the stream's frames: each clip frame once, 0-based";
+      << "the stream's frames: each clip frame once, 0-based; first missing " << first_missing;
   double worst = 0.0;
   int worst_frame = -1;
   for (int t = 0; t < clip.frame_count(); ++t) {
