@@ -46,10 +46,8 @@ void StylizeStage::reset() {
 void StylizeStage::hand_on(stretch::StylizedFrame& out, stage::Nanos released_by,
                            const Emit& emit) {
   // Frames the stylizer skipped (a shorter lookahead after a parameter change) leave the window.
-  while (!pending_.empty() && static_cast<std::int64_t>(pending_.front()->index) < out.frame) {
-    pending_.pop_front();
-    ++skipped_;
-  }
+  while (!pending_.empty() && static_cast<std::int64_t>(pending_.front()->index) < out.frame)
+    pending_.pop_front();  // the stylizer counted them (skipped_frames())
   if (pending_.empty() || static_cast<std::int64_t>(pending_.front()->index) != out.frame) return;
   FramePtr f = std::move(pending_.front());
   pending_.pop_front();

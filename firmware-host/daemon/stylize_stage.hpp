@@ -27,7 +27,9 @@ class StylizeStage final : public PoseStage {
   int lookahead_frames() const { return stylizer_.lookahead_frames(); }
   double rate_hz() const { return stylizer_.rate_hz(); }
   const motion::Skeleton& take_skeleton() const { return take_skeleton_; }
-  std::uint64_t skipped_frames() const { return skipped_; }
+  std::uint64_t skipped_frames() const {
+    return static_cast<std::uint64_t>(stylizer_.skipped_frames());
+  }
   std::uint64_t failed_solves() const {
     return static_cast<std::uint64_t>(stylizer_.failed_solves());
   }
@@ -44,7 +46,7 @@ class StylizeStage final : public PoseStage {
   std::uint64_t version_;
   std::deque<FramePtr> pending_;  // pushed, not yet out of the stylizer
   stretch::StylizedFrame out_;
-  std::uint64_t skipped_ = 0, rejected_ = 0;
+  std::uint64_t rejected_ = 0;
 };
 
 }  // namespace toonstage::host
