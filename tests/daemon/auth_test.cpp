@@ -86,9 +86,16 @@ TEST(Auth, AnOperatorInTheDaemonsGroupReadsTheToken) {
   if (::geteuid() != 0) GTEST_SKIP() << "needs root to act as the daemon's user and an operator";
   constexpr uid_t kDaemonUid = 4242, kOperatorUid = 4245;
   constexpr gid_t kDaemonGid = 4243, kOperatorGid = 4244;
-  test::TempDir dir;
-  ASSERT_EQ(::chmod(dir.path().c_str(), 0755), 0);
-  const auto state = dir.path() / "state";  // as StateDirectory=toonstage, mode 0750
+  // Under the system's temp folder, not the build tree: the other users must be able to reach
+  // it, and a checkout may sit below a folder only root can enter (mktemp -d is 0700).
+  std::string tmpl = (std::filesystem::temp_directory_path() / "toonstage-auth-XXXXXX").string();
+  ASSERT_NE(::mkdtemp(tmpl.data()), nullptr);
+  struct Remove {
+    std::filesystem::path p;
+    ~Remove() { std::filesystem::remove_all(p); }
+  } dir{tmpl};
+  ASSERT_EQ(::chmod(dir.p.c_str(), 0755), 0);
+  const auto state = dir.p / "state";  // as StateDirectory=toonstage, mode 0750
   std::filesystem::create_directory(state);
   ASSERT_EQ(::chown(state.c_str(), kDaemonUid, kDaemonGid), 0);
   ASSERT_EQ(::chmod(state.c_str(), 0750), 0);

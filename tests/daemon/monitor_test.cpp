@@ -679,6 +679,9 @@ TEST(MonitorLimits, AtTheTotalBoundTheOldestUnfinishedRequestMakesRoom) {
   // Eviction runs on the gate's thread: give it up to 5 s on a loaded machine.
   for (int i = 0; i < 500 && s.server->counters().evicted_connections < 72; ++i)
     std::this_thread::sleep_for(10ms);
+  // An accepted connection is counted before the gate evicts for it: let that settle.
+  for (int i = 0; i < 100 && s.server->counters().open_connections > 128u; ++i)
+    std::this_thread::sleep_for(10ms);
   const MonitorCounters c = s.server->counters();
   EXPECT_LE(c.open_connections, 128u);
   EXPECT_GE(c.evicted_connections, 72u);
