@@ -58,7 +58,9 @@ StreamingMotionFilter::StreamingMotionFilter(const motion::Skeleton& skeleton, d
   sig_out_.assign(sig_in_.size(), 0.0);
 }
 
-void StreamingMotionFilter::encode(std::span<const double> in, std::vector<double>& sig) {
+void StreamingMotionFilter::encode(std::span<const double> in,
+                                   std::span<const Eigen::Matrix3d> in_rotations,
+                                   std::vector<double>& sig) {
   for (std::size_t ji = 0; ji < joints_.size(); ++ji) {
     const JointMap& m = joints_[ji];
     auto s = static_cast<std::size_t>(m.signal);
@@ -73,7 +75,9 @@ void StreamingMotionFilter::encode(std::span<const double> in, std::vector<doubl
       }
       continue;
     }
-    Eigen::Quaterniond q(rotation_of(in, m.first_channel, m.rotation, m.axes));
+    const Eigen::Quaterniond q(in_rotations.empty()
+                                   ? rotation_of(in, m.first_channel, m.rotation, m.axes)
+                                   : in_rotations[ji]);
     Eigen::Vector4d qv = q.coeffs();  // x y z w
     if (have_prev_ && qv.dot(prev_quat_[ji]) < 0.0) qv = -qv;
     prev_quat_[ji] = qv;
@@ -112,16 +116,23 @@ void StreamingMotionFilter::encode(std::span<const double> in, std::vector<doubl
 }
 
 void StreamingMotionFilter::decode(std::span<const double> sig, std::span<const double> reference,
-                                   std::span<double> out) const {
-  for (const JointMap& m : joints_) {
+                                   std::span<double> out,
+                                   std::span<Eigen::Matrix3d> out_rotations) const {
+  for (std::size_t ji = 0; ji < joints_.size(); ++ji) {
+    const JointMap& m = joints_[ji];
     auto s = static_cast<std::size_t>(m.signal);
     for (int c : m.position) out[static_cast<std::size_t>(m.first_channel + c)] = sig[s++];
-    if (m.rotation.empty()) continue;
+    if (m.rotation.empty()) {
+      if (!out_rotations.empty()) out_rotations[ji].setIdentity();
+      continue;
+    }
     if (!m.rotvec) {
       for (int c : m.rotation) {
         const auto ch = static_cast<std::size_t>(m.first_channel + c);
         out[ch] = motion::wrap_near(sig[s++], reference[ch]);
       }
+      if (!out_rotations.empty())
+        out_rotations[ji] = rotation_of(out, m.first_channel, m.rotation, m.axes);
       continue;
     }
     const Eigen::Vector3d v(sig[s], sig[s + 1], sig[s + 2]);
@@ -139,10 +150,12 @@ void StreamingMotionFilter::decode(std::span<const double> sig, std::span<const 
       out[static_cast<std::size_t>(m.first_channel + m.rotation[static_cast<std::size_t>(a)])] =
           e[a];
     }
+    if (!out_rotations.empty()) out_rotations[ji] = R;
   }
 }
 
-bool StreamingMotionFilter::emit(bool ok, std::span<double> out) {
+bool StreamingMotionFilter::emit(bool ok, std::span<double> out,
+                                 std::span<Eigen::Matrix3d> out_rotations) {
   if (!ok) return false;
   const std::int64_t t = filter_.output_frame();
   while (raw_first_ < t && !raw_.empty()) {
@@ -150,27 +163,42 @@ bool StreamingMotionFilter::emit(bool ok, std::span<double> out) {
     ++raw_first_;
   }
   if (raw_.empty()) throw std::logic_error("StreamingMotionFilter: lost the reference frame");
-  decode(sig_out_, raw_.front(), out);
+  decode(sig_out_, raw_.front(), out, out_rotations);
   raw_.pop_front();
   ++raw_first_;
   return true;
 }
 
-bool StreamingMotionFilter::push(std::span<const double> in, std::span<double> out) {
+void StreamingMotionFilter::check_sizes(std::size_t in, std::size_t out, std::size_t in_rot,
+                                        std::size_t out_rot) const {
   const auto n = static_cast<std::size_t>(skeleton_.channel_count());
-  if (in.size() != n || out.size() != n) {
+  if (in != n || out != n)
     throw std::invalid_argument("StreamingMotionFilter: frame size != channel count");
-  }
-  encode(in, sig_in_);
+  if ((in_rot != 0 && in_rot != joints_.size()) || (out_rot != 0 && out_rot != joints_.size()))
+    throw std::invalid_argument("StreamingMotionFilter: one rotation per joint");
+}
+
+bool StreamingMotionFilter::push(std::span<const double> in, std::span<double> out) {
+  return push(in, {}, out, {});
+}
+
+bool StreamingMotionFilter::push(std::span<const double> in,
+                                 std::span<const Eigen::Matrix3d> in_rotations,
+                                 std::span<double> out, std::span<Eigen::Matrix3d> out_rotations) {
+  check_sizes(in.size(), out.size(), in_rotations.size(), out_rotations.size());
+  encode(in, in_rotations, sig_in_);
   raw_.emplace_back(in.begin(), in.end());
-  return emit(filter_.push(sig_in_, sig_out_), out);
+  return emit(filter_.push(sig_in_, sig_out_), out, out_rotations);
 }
 
 bool StreamingMotionFilter::drain(std::span<double> out) {
-  if (out.size() != static_cast<std::size_t>(skeleton_.channel_count())) {
-    throw std::invalid_argument("StreamingMotionFilter: frame size != channel count");
-  }
-  return emit(filter_.drain(sig_out_), out);
+  return drain(out, {});
+}
+
+bool StreamingMotionFilter::drain(std::span<double> out, std::span<Eigen::Matrix3d> out_rotations) {
+  check_sizes(static_cast<std::size_t>(skeleton_.channel_count()), out.size(), 0,
+              out_rotations.size());
+  return emit(filter_.drain(sig_out_), out, out_rotations);
 }
 
 void StreamingMotionFilter::reset() {

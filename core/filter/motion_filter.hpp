@@ -35,6 +35,13 @@ class StreamingMotionFilter {
   // `in` and `out` hold skeleton.channel_count() values (one BVH frame).
   bool push(std::span<const double> in, std::span<double> out);
   bool drain(std::span<double> out);
+  // The same, with each joint's local rotation (motion::local_rotation of the frame) passed in
+  // and given out beside the channels: a caller that has the input's rotations (FK, a rigid fit)
+  // and needs the output's (FK of the filtered pose) skips two angle-to-matrix passes. One per
+  // joint in each span; a joint without rotation channels gets the identity.
+  bool push(std::span<const double> in, std::span<const Eigen::Matrix3d> in_rotations,
+            std::span<double> out, std::span<Eigen::Matrix3d> out_rotations);
+  bool drain(std::span<double> out, std::span<Eigen::Matrix3d> out_rotations);
   void set_params(const CartoonFilterParams& params) { filter_.set_params(params); }
   void reset();
   std::int64_t output_frame() const { return filter_.output_frame(); }
@@ -49,10 +56,13 @@ class StreamingMotionFilter {
     bool rotvec = false;        // three distinct rotation axes: rotation-vector path
     int signal = 0;             // first index in the filtered signal
   };
-  void encode(std::span<const double> in, std::vector<double>& sig);
-  void decode(std::span<const double> sig, std::span<const double> reference,
-              std::span<double> out) const;
-  bool emit(bool ok, std::span<double> out);
+  // in_rotations / out_rotations: empty, or one per joint (see push()).
+  void encode(std::span<const double> in, std::span<const Eigen::Matrix3d> in_rotations,
+              std::vector<double>& sig);
+  void decode(std::span<const double> sig, std::span<const double> reference, std::span<double> out,
+              std::span<Eigen::Matrix3d> out_rotations) const;
+  bool emit(bool ok, std::span<double> out, std::span<Eigen::Matrix3d> out_rotations);
+  void check_sizes(std::size_t in, std::size_t out, std::size_t in_rot, std::size_t out_rot) const;
 
   motion::Skeleton skeleton_;
   std::vector<JointMap> joints_;

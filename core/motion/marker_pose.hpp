@@ -55,6 +55,9 @@ class MarkerPoseSolver {
   // Writes skeleton().channel_count() values into `pose`.
   void solve(const Eigen::MatrixX3d& markers, std::span<const std::uint8_t> valid,
              const JointSolution& solution, std::span<double> pose);
+  // Each joint's local rotation in the last solve() (what its pose channels give), for
+  // SkeletalStylizer::push(pose, rotations, ...), which then need not rebuild them from the angles.
+  std::span<const Eigen::Matrix3d> local_rotations() const { return local_; }
   void reset();
 
  private:

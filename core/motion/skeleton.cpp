@@ -85,12 +85,34 @@ void Skeleton::renumber_channels() {
 }
 
 double wrap_near(double a, double ref) {
-  return a + 360.0 * std::round((ref - a) / 360.0);
+  // Within half a turn already (nearly always: the angles move a few degrees a frame): the same
+  // answer as the rounding below, without its libm call (twice per angle of every joint and frame).
+  const double d = ref - a;
+  if (d > -180.0 && d < 180.0) return a;
+  return a + 360.0 * std::round(d / 360.0);
 }
+
+namespace {
+
+// One Tait–Bryan solution of R = R_i(α)·R_j(β)·R_k(γ) for distinct axes i, j, k, in radians, by
+// three atan2 (Eigen's eulerAngles() also takes a sine and cosine, and this runs for every joint
+// of every frame, twice on the live path). With s = +1 for a cyclic order (XYZ, YZX, ZXY) and −1
+// otherwise: sin β = s·R(i,k), cos β·sin α = −s·R(j,k), cos β·cos α = R(k,k), cos β·sin γ =
+// −s·R(i,j), cos β·cos γ = R(i,i). Near gimbal lock (cos β → 0) α and γ are no longer separable
+// from those entries; Eigen's form, which derives γ from α, handles it.
+Eigen::Vector3d tait_bryan(const Eigen::Matrix3d& R, int i, int j, int k) {
+  const double s = ((j - i + 3) % 3 == 1) ? 1.0 : -1.0;
+  const double ca_cb = R(k, k), sa_cb = -s * R(j, k);
+  const double cb = std::sqrt(ca_cb * ca_cb + sa_cb * sa_cb);
+  if (cb < 1e-6) return R.eulerAngles(i, j, k);
+  return {std::atan2(sa_cb, ca_cb), std::atan2(s * R(i, k), cb), std::atan2(-s * R(i, j), R(i, i))};
+}
+
+}  // namespace
 
 Eigen::Vector3d euler_nearest(const Eigen::Matrix3d& R, const int axes[3],
                               const Eigen::Vector3d& reference) {
-  const Eigen::Vector3d e = R.eulerAngles(axes[0], axes[1], axes[2]) * (180.0 / std::numbers::pi);
+  const Eigen::Vector3d e = tait_bryan(R, axes[0], axes[1], axes[2]) * (180.0 / std::numbers::pi);
   // The other Tait–Bryan solution of the same rotation (R_a(α+π)R_b(π−β)R_c(γ+π) = R for any
   // three distinct axes; the EulerNearest test checks all six orders).
   const Eigen::Vector3d e2(e[0] + 180.0, 180.0 - e[1], e[2] + 180.0);
@@ -146,6 +168,62 @@ void forward_kinematics(const Skeleton& skeleton, std::span<const double> frame,
   for (int j = 0; j < skeleton.size(); ++j) {
     const Eigen::Affine3d local = local_transform(skeleton, j, frame);
     const int p = skeleton.joint(j).parent;
+    global[static_cast<std::size_t>(j)] =
+        p < 0 ? local : global[static_cast<std::size_t>(p)] * local;
+  }
+}
+
+Eigen::Matrix3d local_rotation(const Skeleton& skeleton, int j, std::span<const double> frame) {
+  const Joint& joint = skeleton.joint(j);
+  Eigen::Matrix3d r = Eigen::Matrix3d::Identity();
+  for (std::size_t c = 0; c < joint.channels.size(); ++c) {
+    const Channel ch = joint.channels[c];
+    if (!is_rotation(ch)) continue;
+    r = r *
+        axis_rotation(channel_axis(ch), frame[static_cast<std::size_t>(joint.first_channel) + c]);
+  }
+  return r;
+}
+
+void local_rotations(const Skeleton& skeleton, std::span<const double> frame,
+                     std::vector<Eigen::Matrix3d>& out) {
+  out.resize(static_cast<std::size_t>(skeleton.size()));
+  for (int j = 0; j < skeleton.size(); ++j)
+    out[static_cast<std::size_t>(j)] = local_rotation(skeleton, j, frame);
+}
+
+void forward_kinematics(const Skeleton& skeleton, std::span<const double> frame,
+                        std::span<const Eigen::Matrix3d> local_rotations,
+                        std::vector<Eigen::Affine3d>& global) {
+  if (local_rotations.size() != static_cast<std::size_t>(skeleton.size()))
+    throw std::invalid_argument("forward_kinematics: one local rotation per joint");
+  global.resize(static_cast<std::size_t>(skeleton.size()));
+  for (int j = 0; j < skeleton.size(); ++j) {
+    const Joint& joint = skeleton.joint(j);
+    // A position channel after a rotation translates in the rotated frame: then the channels are
+    // applied one by one (local_transform); BVH writers put positions first, so this is rare.
+    bool positions_first = true, seen_rotation = false;
+    Eigen::Vector3d t = joint.offset;
+    for (std::size_t c = 0; c < joint.channels.size(); ++c) {
+      const Channel ch = joint.channels[c];
+      if (is_rotation(ch)) {
+        seen_rotation = true;
+      } else if (seen_rotation) {
+        positions_first = false;
+        break;
+      } else {
+        t[channel_axis(ch)] += frame[static_cast<std::size_t>(joint.first_channel) + c];
+      }
+    }
+    Eigen::Affine3d local;
+    if (positions_first) {
+      local.linear() = local_rotations[static_cast<std::size_t>(j)];
+      local.translation() = t;
+      local.makeAffine();
+    } else {
+      local = local_transform(skeleton, j, frame);
+    }
+    const int p = joint.parent;
     global[static_cast<std::size_t>(j)] =
         p < 0 ? local : global[static_cast<std::size_t>(p)] * local;
   }

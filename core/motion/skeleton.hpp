@@ -69,6 +69,21 @@ Eigen::Affine3d local_transform(const Skeleton& skeleton, int j, std::span<const
 void forward_kinematics(const Skeleton& skeleton, std::span<const double> frame,
                         std::vector<Eigen::Affine3d>& global);
 
+// Joint j's local rotation: the product of its rotation channels in order (identity without any).
+Eigen::Matrix3d local_rotation(const Skeleton& skeleton, int j, std::span<const double> frame);
+// Every joint's local rotation for one frame (resizes `out` to the joint count).
+void local_rotations(const Skeleton& skeleton, std::span<const double> frame,
+                     std::vector<Eigen::Matrix3d>& out);
+
+// Forward kinematics with each joint's local rotation given (local_rotation() of `frame`, as a
+// caller that already has them, e.g. from a rigid fit or a filter's quaternions, passes them):
+// the angles are not turned into matrices again, which is most of the cost of an FK pass. The
+// position channels still come from `frame`. Same result as forward_kinematics(skeleton, frame)
+// up to rounding when local_rotations[j] == local_rotation(skeleton, j, frame).
+void forward_kinematics(const Skeleton& skeleton, std::span<const double> frame,
+                        std::span<const Eigen::Matrix3d> local_rotations,
+                        std::vector<Eigen::Affine3d>& global);
+
 // Global joint positions p_i, #joints by 3.
 Eigen::MatrixX3d joint_positions(const Skeleton& skeleton, std::span<const double> frame);
 

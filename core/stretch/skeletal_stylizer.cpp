@@ -107,6 +107,7 @@ void SkeletalStylizer::configure() {
   effector_in_.assign(static_cast<std::size_t>(effector_filter_.channels()), 0.0);
   effector_out_.assign(effector_in_.size(), 0.0);
   filtered_channels_.assign(static_cast<std::size_t>(skeleton_.channel_count()), 0.0);
+  filtered_rotations_.assign(static_cast<std::size_t>(n), Eigen::Matrix3d::Identity());
   wq_.assign(static_cast<std::size_t>(n), Eigen::Vector3d::Zero());
   ws_.assign(static_cast<std::size_t>(n), 0.0);
   smoother_ = std::make_unique<Smoother>(params_.smooth_iterations);
@@ -198,7 +199,20 @@ bool SkeletalStylizer::take_ready(StylizedFrame& out) {
 bool SkeletalStylizer::push(std::span<const double> pose, std::int64_t frame, StylizedFrame& out) {
   if (pose.size() != static_cast<std::size_t>(skeleton_.channel_count()))
     throw std::invalid_argument("stylizer: pose has the wrong number of channels");
-  motion::forward_kinematics(skeleton_, pose, global_);  // scratch reused: no allocation
+  // The angles become matrices once, for both the FK of p and the filter's quaternions.
+  motion::local_rotations(skeleton_, pose, input_rotations_);
+  return push(pose, input_rotations_, frame, out);
+}
+
+bool SkeletalStylizer::push(std::span<const double> pose,
+                            std::span<const Eigen::Matrix3d> local_rotations, std::int64_t frame,
+                            StylizedFrame& out) {
+  if (pose.size() != static_cast<std::size_t>(skeleton_.channel_count()))
+    throw std::invalid_argument("stylizer: pose has the wrong number of channels");
+  if (local_rotations.size() != static_cast<std::size_t>(skeleton_.size()))
+    throw std::invalid_argument("stylizer: one local rotation per joint");
+  // Scratch reused: no allocation.
+  motion::forward_kinematics(skeleton_, pose, local_rotations, global_);
   Pending p{frame, Eigen::MatrixX3d(skeleton_.size(), 3)};
   for (int j = 0; j < skeleton_.size(); ++j)
     p.original.row(j) = global_[static_cast<std::size_t>(j)].translation().transpose();
@@ -207,7 +221,8 @@ bool SkeletalStylizer::push(std::span<const double> pose, std::int64_t frame, St
       effector_in_[3 * k + static_cast<std::size_t>(a)] = p.original(effectors_[k], a);
   pending_.push_back(std::move(p));
   ++pushed_;
-  const bool ready = motion_filter_.push(pose, filtered_channels_);
+  const bool ready =
+      motion_filter_.push(pose, local_rotations, filtered_channels_, filtered_rotations_);
   const bool eff_ready = effector_filter_.push(effector_in_, effector_out_);
   if (ready != eff_ready ||
       (ready && motion_filter_.output_frame() != effector_filter_.output_frame()))
@@ -221,7 +236,7 @@ bool SkeletalStylizer::push(std::span<const double> pose, std::int64_t frame, St
 
 bool SkeletalStylizer::drain(StylizedFrame& out) {
   if (take_ready(out)) return true;
-  while (motion_filter_.drain(filtered_channels_)) {
+  while (motion_filter_.drain(filtered_channels_, filtered_rotations_)) {
     if (!effector_filter_.drain(effector_out_))
       throw std::logic_error("stylizer: the effector window ended early");
     StylizedFrame f;
@@ -249,19 +264,15 @@ bool SkeletalStylizer::emit_filtered(StylizedFrame& f) {
   f.frame = p.frame;
   f.original = std::move(p.original);
   f.channels = filtered_channels_;
-  motion::forward_kinematics(skeleton_, f.channels, global_);
+  // The filter's own rotations (the matrices its quaternions give), not the angles again.
+  motion::forward_kinematics(skeleton_, f.channels, filtered_rotations_, global_);
   const int n = skeleton_.size();
   f.filtered.resize(n, 3);
   f.rotations.resize(static_cast<std::size_t>(n));
   for (int j = 0; j < n; ++j) {
     const auto ju = static_cast<std::size_t>(j);
     f.filtered.row(j) = global_[ju].translation().transpose();
-    // The local rotation from the global ones FK just made (no second pass over the channels).
-    const int p = skeleton_.joint(j).parent;
-    f.rotations[ju] = Eigen::Quaterniond(
-        p < 0 ? Eigen::Matrix3d(global_[ju].linear())
-              : Eigen::Matrix3d(global_[static_cast<std::size_t>(p)].linear().transpose() *
-                                global_[ju].linear()));
+    f.rotations[ju] = Eigen::Quaterniond(filtered_rotations_[ju]);
   }
   solve(f);
   return true;

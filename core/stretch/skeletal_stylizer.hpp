@@ -65,6 +65,11 @@ class SkeletalStylizer {
   // Adds the pose of source frame `frame` (skeleton().channel_count() values). Returns true and
   // fills `out` when a frame is ready (out.frame says which).
   bool push(std::span<const double> pose, std::int64_t frame, StylizedFrame& out);
+  // The same, with each joint's local rotation (the product of its rotation channels in `pose`)
+  // given by a caller that has them already (motion::MarkerPoseSolver::local_rotations()), so the
+  // angles are not turned back into matrices. One per joint.
+  bool push(std::span<const double> pose, std::span<const Eigen::Matrix3d> local_rotations,
+            std::int64_t frame, StylizedFrame& out);
   // End of stream: emits the next pending frame (true) until none is left.
   bool drain(StylizedFrame& out);
 
@@ -111,6 +116,7 @@ class SkeletalStylizer {
   std::int64_t skipped_ = 0, failed_ = 0;
   // Scratch and per-stream state.
   std::vector<double> filtered_channels_, effector_in_, effector_out_;
+  std::vector<Eigen::Matrix3d> input_rotations_, filtered_rotations_;
   std::vector<Eigen::Affine3d> global_;
   Eigen::MatrixX3d previous_filtered_;
   bool have_previous_ = false;

@@ -26,8 +26,10 @@ double percentile(std::vector<double> v, double q) {
 
 namespace {
 
-// The pose of frame t, and the skeleton whose offsets it uses when they changed at t (else null).
-using PoseOf = std::function<std::span<const double>(int t, const motion::Skeleton** offsets)>;
+// The pose of frame t, and the skeleton whose offsets it uses when they changed at t (else null);
+// `rotations` may be set to the pose's local rotations when the source has them (else empty).
+using PoseOf = std::function<std::span<const double>(int t, const motion::Skeleton** offsets,
+                                                     std::span<const Eigen::Matrix3d>* rotations)>;
 
 StretchResult stylize(const motion::MotionClip& clip, const PoseOf& pose_of,
                       const StretchParams& params, motion::MotionClip* filtered_clip) {
@@ -60,9 +62,11 @@ StretchResult stylize(const motion::MotionClip& clip, const PoseOf& pose_of,
   for (int t = 0; t < frames; ++t) {
     const auto start = std::chrono::steady_clock::now();
     const motion::Skeleton* offsets = nullptr;
-    const std::span<const double> pose = pose_of(t, &offsets);
+    std::span<const Eigen::Matrix3d> rotations;
+    const std::span<const double> pose = pose_of(t, &offsets, &rotations);
     if (offsets) stylizer.set_offsets(*offsets);
-    const bool ready = stylizer.push(pose, t, out);
+    const bool ready =
+        rotations.empty() ? stylizer.push(pose, t, out) : stylizer.push(pose, rotations, t, out);
     times.push_back(
         std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start)
             .count());
@@ -121,7 +125,11 @@ StretchResult stylize(const motion::MotionClip& clip, const PoseOf& pose_of,
 StretchResult stretch_clip(const motion::MotionClip& clip, const StretchParams& params,
                            motion::MotionClip* filtered_clip) {
   return stylize(
-      clip, [&](int t, const motion::Skeleton**) { return clip.frame(t); }, params, filtered_clip);
+      clip,
+      [&](int t, const motion::Skeleton**, std::span<const Eigen::Matrix3d>*) {
+        return clip.frame(t);
+      },
+      params, filtered_clip);
 }
 
 motion::MotionClip stretched_bvh(const motion::MotionClip& filtered_clip, const StretchResult& r) {
@@ -178,7 +186,8 @@ MarkerStretch stretch_markers(const motion::C3dFile& c, const motion::MarkerSet&
   std::uint64_t calibration = poser.calibration_version();
   // Frame by frame as the daemon does: the stylizer takes each refined calibration at the frame
   // it appears (the take's first second).
-  auto pose_of = [&](int t, const motion::Skeleton** offsets) -> std::span<const double> {
+  auto pose_of = [&](int t, const motion::Skeleton** offsets,
+                     std::span<const Eigen::Matrix3d>* rotations) -> std::span<const double> {
     markers.setZero();
     std::fill(valid.begin(), valid.end(), 0);
     for (int k = 0; k < c.point_count(); ++k) {
@@ -196,6 +205,7 @@ MarkerStretch stretch_markers(const motion::C3dFile& c, const motion::MarkerSet&
       calibration = poser.calibration_version();
       *offsets = &poser.skeleton();
     }
+    *rotations = poser.local_rotations();  // as the daemon's pose solve stage hands them on
     return pose;
   };
   out.result = stylize(out.clip, pose_of, params, &out.filtered);

@@ -117,6 +117,8 @@ void PoseSolveStage::push(FramePtr f, const Emit& emit) {
   }
   poser_->solve(markers_, valid_, solution_, last_pose_);
   f->pose = last_pose_;
+  const auto rotations = poser_->local_rotations();
+  f->local_rotations.assign(rotations.begin(), rotations.end());
   emit(std::move(f));
 }
 

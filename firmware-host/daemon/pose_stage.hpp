@@ -21,7 +21,9 @@ struct PipelineFrame {
   std::uint64_t index = 0;  // the source's frame index (a clip's frame, the hub's counter)
   stage::Stamps stamps;
   std::shared_ptr<const stage::MarkerFrame> markers;
-  std::vector<double> pose;           // the captured pose: channels of the pose skeleton
+  std::vector<double> pose;  // the captured pose: channels of the pose skeleton
+  // Its joints' local rotations when the solve has them (the marker pose solve), else empty.
+  std::vector<Eigen::Matrix3d> local_rotations;
   stretch::StylizedFrame stylized;    // filtered + stretched (the stylize stage)
   std::vector<double> take_channels;  // BVH channels of the stretchable take skeleton
   double lookahead_s = 0;

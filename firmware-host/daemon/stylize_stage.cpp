@@ -28,9 +28,12 @@ void StylizeStage::push(FramePtr f, const Emit& emit) {
   refresh_params();  // a frame boundary: new parameters start here
   const stage::Nanos receipt = f->stamps.receipt;
   const std::span<const double> pose(f->pose);
+  const std::span<const Eigen::Matrix3d> rotations(f->local_rotations);
   const auto index = static_cast<std::int64_t>(f->index);
   pending_.push_back(std::move(f));
-  if (stylizer_.push(pose, index, out_)) hand_on(out_, receipt, emit);
+  const bool ready = rotations.empty() ? stylizer_.push(pose, index, out_)
+                                       : stylizer_.push(pose, rotations, index, out_);
+  if (ready) hand_on(out_, receipt, emit);
 }
 
 void StylizeStage::drain(const Emit& emit) {

@@ -61,6 +61,19 @@ TEST(EulerNearest, EveryOrderReconstructsAndPicksTheNearestSolution) {
       const Eigen::Vector3d got = euler_nearest(R, o, ref);
       EXPECT_LT((got - ref).cwiseAbs().maxCoeff(), 1e-6);
     }
+    // Gimbal lock (middle angle ±90°): the first and last angles are no longer separable; any
+    // answer must still give the same rotation.
+    for (double beta : {90.0, -90.0, 89.99999, -89.99999}) {
+      const Eigen::Vector3d e(u(rng), beta, u(rng));
+      const Eigen::Matrix3d R = motion::axis_rotation(o[0], e[0]) *
+                                motion::axis_rotation(o[1], e[1]) *
+                                motion::axis_rotation(o[2], e[2]);
+      const Eigen::Vector3d got = euler_nearest(R, o, e);
+      const Eigen::Matrix3d back = motion::axis_rotation(o[0], got[0]) *
+                                   motion::axis_rotation(o[1], got[1]) *
+                                   motion::axis_rotation(o[2], got[2]);
+      EXPECT_LT((back - R).cwiseAbs().maxCoeff(), 1e-9) << "beta " << beta;
+    }
   }
 }
 

@@ -232,7 +232,8 @@ void BM_PosePathFromMarkers(benchmark::State& state) {
       calibration = poser.calibration_version();
       stylizer.set_offsets(poser.skeleton());
     }
-    benchmark::DoNotOptimize(stylizer.push(pose, t++, out));
+    // As the daemon's stylize stage: the solve's own rotations go with the angles.
+    benchmark::DoNotOptimize(stylizer.push(pose, poser.local_rotations(), t++, out));
   }
   state.counters["joints"] = poser.skeleton().size();
   state.counters["markers"] = static_cast<double>(take.set.markers.size());
