@@ -28,6 +28,7 @@ set(_host_sources
   notify.cpp
   device_factory.cpp
   stage_devices.cpp
+  camera_overlay.cpp
   pipeline.cpp
   daemon.cpp
   client.cpp

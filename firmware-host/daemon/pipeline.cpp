@@ -7,8 +7,10 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <condition_variable>
 #include <deque>
+#include <limits>
 #include <optional>
 #include <sstream>
 
@@ -28,6 +30,7 @@
 #include "core/surface/mesh.hpp"
 #include "core/surface/position_retarget.hpp"
 #include "core/surface/skinning.hpp"
+#include "firmware-host/daemon/camera_overlay.hpp"
 #include "firmware-host/daemon/monitor_server.hpp"
 #include "firmware-host/daemon/pose_output_stage.hpp"
 #include "firmware-host/daemon/pose_solve_stage.hpp"
@@ -52,6 +55,9 @@ struct RenderJob {
   surface::TriMesh mesh;  // skinned (and cage-filtered)
   std::shared_ptr<const std::string> jpeg;
   double lookahead_s = 0;
+  // render.view: CAMERA — the camera image's time − this frame's capture time (ms); NaN: no
+  // camera image behind the figure (the front view, or none of that camera yet).
+  double view_offset_ms = std::numeric_limits<double>::quiet_NaN();
 };
 
 // What arrives from the drivers' threads: one of the three.
@@ -200,7 +206,9 @@ struct Pipeline::Impl {
   sim::Performer performer;
   std::unique_ptr<surface::PositionRetarget> retarget;
   bool cage_exaggeration = false;  // surface.exaggeration: cage (the figure from captured joints)
-  PoseJoints joints;               // what the pose messages carry (non-end joints)
+  // render.view: CAMERA — the figure over that camera's image of its instant (null: front view).
+  std::unique_ptr<CameraOverlay> overlay;
+  PoseJoints joints;  // what the pose messages carry (non-end joints)
   // Ingest health.
   std::atomic<std::uint64_t> marker_frames{0}, camera_frames{0}, sync_pulses{0};
   std::atomic<std::uint64_t> colour_frames{0}, colour_errors{0}, colour_deferred{0};
@@ -326,6 +334,30 @@ Status Pipeline::start() {
       options_.render = false;
     }
   }
+  if (options_.render && config_.render.view != "front") {
+    // The config reader checked that the name is one of the cameras'.
+    const auto& ids = impl_->devices->camera_ids();
+    const auto it = std::find(ids.begin(), ids.end(), config_.render.view);
+    const auto k = static_cast<std::size_t>(it - ids.begin());
+    const auto& models = impl_->devices->camera_models();
+    if (it == ids.end() || k >= models.size() || !models[k]) {
+      logger->warn(
+          "render.view: camera '{}' has no calibration (cameras[].calibration); the toon view "
+          "stays the front view",
+          config_.render.view);
+    } else {
+      try {
+        // Simulated and V4L2 cameras stamp CLOCK_MONOTONIC; a GigE camera has its own clock.
+        impl_->overlay =
+            std::make_unique<CameraOverlay>(*models[k], config_.cameras[k].backend != "aravis");
+        logger->info("render.view: the toon figure over camera '{}' ({}x{})", config_.render.view,
+                     models[k]->width, models[k]->height);
+      } catch (const std::exception& e) {
+        logger->warn("render.view: camera '{}': {}; the toon view stays the front view",
+                     config_.render.view, e.what());
+      }
+    }
+  }
   logger->info(
       "stage '{}': {} at {} Hz -> {} joints ({}), lookahead {} frames, template {} vertices, {} "
       "cameras",
@@ -372,6 +404,7 @@ Status Pipeline::start() {
   };
   cb.camera = [this](std::shared_ptr<const stage::CameraFrame> f) {
     impl_->camera_frames.fetch_add(1, std::memory_order_relaxed);
+    if (impl_->overlay) impl_->overlay->add(f);
     impl_->q_cameras.push(std::move(f));  // never waits: colour only
   };
   cb.surface = [this](std::shared_ptr<const drivers::SurfaceFrame> f) {
@@ -510,7 +543,11 @@ void Pipeline::run_pose() {
   const PoseStage::Emit to_stylize = [&](FramePtr f) {
     if (colour) {
       // The captured pose of this instant, for the colour branch (metres).
-      motion::forward_kinematics(solve.skeleton(), f->pose, fk);
+      if (f->local_rotations.empty()) {
+        motion::forward_kinematics(solve.skeleton(), f->pose, fk);
+      } else {
+        motion::forward_kinematics(solve.skeleton(), f->pose, f->local_rotations, fk);
+      }
       Eigen::MatrixX3d p(static_cast<Eigen::Index>(fk.size()), 3);
       for (std::size_t j = 0; j < fk.size(); ++j)
         p.row(static_cast<Eigen::Index>(j)) =
@@ -909,6 +946,11 @@ void Pipeline::run_render() {
   auto camera =
       appearance::Camera::look_at("monitor", W, H, 38.0, {0.0, 1.1, 5.2}, {0.0, 0.95, 0.0});
   bool framed = !impl_->surface_capture;
+  CameraOverlay* overlay = impl_->overlay.get();
+  if (overlay) {
+    camera = overlay->render_camera(W, H);
+    framed = true;  // the stage camera's own pose, whatever the figure
+  }
   if (renderer) {
     // The first frames compile shaders and JIT llvmpipe's rasteriser (hundreds of ms): do it
     // before the stream starts rather than on live frames.
@@ -960,17 +1002,28 @@ void Pipeline::run_render() {
         }
       }
     }
+    cv::Mat background;
+    if (overlay) {
+      if (const CameraOverlay::Pick pick = overlay->pick(job->stamps.capture); pick.frame) {
+        background = overlay->background(*pick.frame, W, H);
+        job->view_offset_ms = static_cast<double>(pick.offset_ns) * 1e-6;
+      }
+    }
     if (renderer) {
       try {
-        frame = renderer->render_toon(job->mesh, camera);
+        frame = renderer->render_toon(job->mesh, camera, background);
       } catch (const std::exception& e) {
         impl_->render_errors.fetch_add(1);
         logger->error("render: {}", e.what());
         continue;
       }
     } else {
-      frame.create(H, W, CV_8UC3);
-      frame.setTo(cv::Scalar(255, 255, 255));
+      if (!background.empty()) {
+        frame = background;
+      } else {
+        frame.create(H, W, CV_8UC3);
+        frame.setTo(cv::Scalar(255, 255, 255));
+      }
       for (int j = 1; j < skeleton_.size() && job->joints.rows() == skeleton_.size(); ++j) {
         const int par = skeleton_.joint(j).parent;
         auto px = [&](int k) {
@@ -1024,18 +1077,22 @@ void Pipeline::run_toon_output() {
                           job->joints(j, 1) / impl_->metres_per_unit,
                           job->joints(j, 2) / impl_->metres_per_unit});
       }
-      nlohmann::json ev{{"frame", job->index},
-                        {"lookahead_ms", job->lookahead_s * 1e3},
-                        {"joints", std::move(joints)},
-                        {"stamps",
-                         {{"capture", st.capture},
-                          {"receipt", st.receipt},
-                          {"synchronised", st.synchronised},
-                          {"filtered", st.filtered},
-                          {"solved", st.solved},
-                          {"rendered", st.rendered},
-                          {"encoded", st.encoded},
-                          {"sent", st.sent}}}};
+      nlohmann::json ev{
+          {"frame", job->index},
+          {"lookahead_ms", job->lookahead_s * 1e3},
+          {"view", impl_->overlay ? impl_->overlay->camera() : "front"},
+          {"view_offset_ms", std::isnan(job->view_offset_ms) ? nlohmann::json(nullptr)
+                                                             : nlohmann::json(job->view_offset_ms)},
+          {"joints", std::move(joints)},
+          {"stamps",
+           {{"capture", st.capture},
+            {"receipt", st.receipt},
+            {"synchronised", st.synchronised},
+            {"filtered", st.filtered},
+            {"solved", st.solved},
+            {"rendered", st.rendered},
+            {"encoded", st.encoded},
+            {"sent", st.sent}}}};
       monitor->publish_event("toon", ev.dump());
     }
     if (recorder_ && recorder_->recording()) {

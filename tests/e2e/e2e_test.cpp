@@ -43,6 +43,8 @@ struct StageOptions {
   std::string markers = "{backend: hub-emulator, rate_hz: 120}";
   bool cameras = true;
   int client_buffer_frames = 0;  // 0: the default
+  std::string render_extra;      // more keys of the render section ("view: cam1, ...")
+  int camera_count = 4;          // simulated cameras cam0.. (with `cameras`)
 };
 
 std::string stage_yaml(const StageOptions& o) {
@@ -50,11 +52,12 @@ std::string stage_yaml(const StageOptions& o) {
   y << "stage: {name: e2e}\n"
     << "markers: " << o.markers << "\n"
     << "cameras:" << (o.cameras ? "\n" : " []\n");
-  for (int i = 0; o.cameras && i < 4; ++i)
+  for (int i = 0; o.cameras && i < o.camera_count; ++i)
     y << "  - {name: cam" << i
       << ", backend: sim, width: 640, height: 480, fps: 30, triggered: true}\n";
   y << "sync: {backend: sim, rate_hz: 30}\n"
-    << "render: {width: " << o.render_width << ", height: " << o.render_height << ", fps: 30}\n"
+    << "render: {width: " << o.render_width << ", height: " << o.render_height << ", fps: 30"
+    << (o.render_extra.empty() ? "" : ", " + o.render_extra) << "}\n"
     << "monitor: {bind: 127.0.0.1, port: 0"
     << (o.client_buffer_frames > 0
             ? ", client_buffer_frames: " + std::to_string(o.client_buffer_frames)
@@ -136,6 +139,29 @@ class Daemon {
       }
       return true;
     });
+  }
+  // The next `count` toon frames from /stream.mjpeg, decoded (fewer after `timeout_s`).
+  std::vector<cv::Mat> toon_frames(std::size_t count, int timeout_s = 20) const {
+    auto c = client();
+    c.set_read_timeout(timeout_s, 0);
+    std::string buffer;
+    std::vector<cv::Mat> out;
+    c.Get("/stream.mjpeg", [&](const char* data, std::size_t n) {
+      buffer.append(data, n);
+      while (true) {
+        const std::size_t soi = buffer.find("\xff\xd8");
+        if (soi == std::string::npos) return true;
+        const std::size_t eoi = buffer.find("\xff\xd9", soi + 2);
+        if (eoi == std::string::npos) return true;
+        const std::vector<unsigned char> jpeg(
+            buffer.begin() + static_cast<std::ptrdiff_t>(soi),
+            buffer.begin() + static_cast<std::ptrdiff_t>(eoi + 2));
+        buffer.erase(0, eoi + 2);
+        out.push_back(cv::imdecode(jpeg, cv::IMREAD_COLOR));
+        if (out.size() >= count) return false;
+      }
+    });
+    return out;
   }
   // Waits until at least `n` poses went out.
   bool wait_poses(std::uint64_t n, std::chrono::seconds t = 20s) const {
@@ -783,6 +809,82 @@ TEST(E2E, ASurfaceCaptureIsCageFilteredIntoTheToonView) {
 // Chosen explicitly, the cage filter is the figure's exaggeration instead of the skeleton's: the
 // figure is skinned from the captured joints and the toon path's lookahead is the pose path's
 // plus the cage filter's.
+// render.view: CAMERA: the figure from that camera's calibrated pose over its image of the same
+// instant. With the filter's amplitude and the elongation at 0 the figure is the captured pose, so
+// it must cover the performer the simulated camera filmed: the photographed body (skin and
+// clothes: neither the figure's one green, nor the outline's black, nor the stage's dark grey)
+// shows only as a fringe at the silhouette's edge.
+TEST(E2E, TheToonFigureIsDrawnOverTheChosenCamerasImage) {
+  StageOptions o;
+  o.camera_count = 2;  // the simulated cameras render on the CPU: two keep up on a loaded box
+  o.render_width = 640;
+  o.render_height = 360;  // 16:9 over the camera's 4:3: pillarboxed
+  o.render_extra = "view: cam1, toon_map: ['#00c000'], outline: true";
+  o.extra = "filter: {amplitude: 0}\nstretch: {elongation_gain: 0}\nappearance: {beta: 0}\n";
+  Daemon d(o);
+  ASSERT_TRUE(d.ready()) << d.child().log();
+  std::vector<double> offsets;
+  double lookahead_ms = 0;
+  d.read_events([&](const std::string& kind, nlohmann::json& j) {
+    if (kind != "toon") return true;
+    EXPECT_EQ(j["view"], "cam1");
+    lookahead_ms = j["lookahead_ms"].get<double>();
+    // Every frame with an image behind the figure states how far the image is from its instant.
+    if (!j["view_offset_ms"].is_null()) offsets.push_back(j["view_offset_ms"].get<double>());
+    return offsets.size() < 30;
+  });
+  ASSERT_EQ(offsets.size(), 30u) << d.child().log();
+  EXPECT_NE(d.child().log().find("render.view: the toon figure over camera 'cam1'"),
+            std::string::npos);
+  // The camera runs at 30 Hz on the sync line's edges, the markers at 120 Hz: the image nearest
+  // the figure's instant is typically within half a camera period of it. The simulated cameras
+  // may fall behind on a loaded machine (then the frame says so); the bound, the
+  // lookahead, holds for the median.
+  std::vector<double> a;
+  for (double v : offsets) a.push_back(std::abs(v));
+  std::nth_element(a.begin(), a.begin() + 15, a.end());
+  EXPECT_LE(a[15], lookahead_ms) << ::testing::PrintToString(offsets);
+  if (timing_checked()) {
+    EXPECT_LE(a[15], 0.5 * 1000.0 / 30 + 2.0);
+  }
+
+  const std::vector<cv::Mat> frames = d.toon_frames(8);
+  ASSERT_EQ(frames.size(), 8u);
+  const int bar = (640 - 480) / 2;  // the 480x360 image in the middle
+  double best = 1e9;
+  for (const cv::Mat& img : frames) {
+    ASSERT_EQ(img.cols, 640);
+    ASSERT_EQ(img.rows, 360);
+    int figure = 0, photo = 0, background = 0, bars = 0;
+    for (int y = 0; y < img.rows; ++y)
+      for (int x = 0; x < img.cols; ++x) {
+        const cv::Vec3b p = img.at<cv::Vec3b>(y, x);  // B G R
+        const int b = p[0], g = p[1], r = p[2];
+        if (x < bar - 2 || x >= 640 - bar + 2) {
+          bars += (b < 12 && g < 12 && r < 12);
+          continue;
+        }
+        if (x < bar + 2 || x >= 640 - bar - 2) continue;  // the bars' edges
+        const bool green = g > 120 && g > r + 60 && g > b + 60;
+        const bool dark = b < 70 && g < 70 && r < 70;  // the outline or the stage's background
+        const bool grey = std::abs(b - 40) < 14 && std::abs(g - 40) < 14 && std::abs(r - 40) < 14;
+        figure += green;
+        background += grey;
+        photo += !green && !dark;
+      }
+    // The pillarbox bars are black: the camera image is fitted, not stretched.
+    EXPECT_GT(bars, 0.95 * 2 * (bar - 2) * 360) << bars;
+    // The camera's background fills most of the picture (behind the figure: not white).
+    EXPECT_GT(background, 480 * 360 / 2) << background;
+    ASSERT_GT(figure, 1500) << "no toon figure in the frame";
+    best = std::min(best, static_cast<double>(photo) / figure);
+  }
+  // The photographed performer is covered: what shows of it is a fringe along the outline
+  // (a camera pose, scale or mirror error leaves most of the body showing in every frame).
+  EXPECT_LT(best, 0.2);
+  if (const char* dump = std::getenv("TOONSTAGE_E2E_DUMP")) cv::imwrite(dump, frames.back());
+}
+
 TEST(E2E, TheCageFilterRunsOnlyWhenChosen) {
   StageOptions o;
   o.cameras = false;
