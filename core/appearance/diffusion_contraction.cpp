@@ -28,8 +28,10 @@ Eigen::MatrixXf DiffusionContraction::apply(const Eigen::MatrixXf& rho,
     throw Error("diffusion-contraction: rho must be #V by 3 (#V = " + std::to_string(n) + ")");
   if (seen && seen->size() != n) throw Error("diffusion-contraction: seen must have #V entries");
   const double mu_c = params.contraction_mu < 0 ? params.mu : params.contraction_mu;
-  if (!(params.mu >= 0 && params.mu <= 1) || !(mu_c >= 0 && mu_c <= 1))
+  if (!(params.mu >= 0 && params.mu <= 1))
     throw Error("diffusion-contraction: mu must be in [0, 1]");
+  if (!(mu_c >= 0 && mu_c <= params.mu))
+    throw Error("diffusion-contraction: contraction_mu must be in [0, mu]");
   if (params.iterations < 0 || params.iterations > 1000)
     throw Error("diffusion-contraction: iterations must be in [0, 1000]");
 
@@ -76,6 +78,7 @@ Eigen::MatrixXf DiffusionContraction::apply(const Eigen::MatrixXf& rho,
     }
   }
 
+  // L = U / 2 (see the header): its spectrum lies in [-1, 0], so no allowed mu amplifies.
   Eigen::MatrixXf lap(n, 3);
   auto umbrella = [&](const Eigen::MatrixXf& v) {
     for (int i = 0; i < n; ++i) {
@@ -86,7 +89,7 @@ Eigen::MatrixXf DiffusionContraction::apply(const Eigen::MatrixXf& rho,
       }
       Eigen::RowVector3f s = Eigen::RowVector3f::Zero();
       for (int k = b; k < e; ++k) s += v.row(neighbours_[k]);
-      lap.row(i) = s / static_cast<float>(e - b) - v.row(i);
+      lap.row(i) = 0.5f * (s / static_cast<float>(e - b) - v.row(i));
     }
   };
   for (int it = 0; it < params.iterations; ++it) {

@@ -1,5 +1,5 @@
 toonstage_test(toonstage_appearance_tests
-  SOURCES camera_test.cpp calibration_test.cpp colour_io_test.cpp
+  SOURCES camera_test.cpp calibration_test.cpp colour_io_test.cpp diffusion_contraction_test.cpp
   DEPS toonstage_core_appearance
   LABELS unit)
 

@@ -237,7 +237,7 @@ TEST(DiffusionContraction, PreservesConstantsAndDampsNoise) {
   for (int i = 0; i < n; ++i)
     for (int c = 0; c < 3; ++c) noisy(i, c) = std::clamp(noisy(i, c) + noise(rng), 0.0f, 1.0f);
   ta::DiffusionContractionParams p;
-  p.mu = 0.6;
+  p.mu = 1.0;  // the normalised operator's strongest step (diffusion_contraction_test: all damp)
   p.iterations = 6;
   const Eigen::MatrixXf out = dc.apply(noisy, p);
   const double before = (noisy - mesh.C).norm(), after = (out - mesh.C).norm();
