@@ -3,6 +3,7 @@
 # visibility, toon maps, frame encoding.
 toonstage_library(toonstage_core_render
   SOURCES egl_context.cpp outline_edges.cpp toon_map.cpp toon_renderer.cpp frame_encode.cpp
+          capsule_mesh.cpp layer_composite.cpp caption.cpp line_plot.cpp
   DEPS toonstage_core_appearance toonstage_core_surface toonstage_core_common
        opencv_core opencv_imgproc opencv_imgcodecs
   PRIVATE_DEPS PkgConfig::EGL PkgConfig::GLESV2)

@@ -21,3 +21,14 @@ toonstage_test(toonstage_render_outline_search_tests
   SOURCES outline_search_test.cpp
   DEPS toonstage_core_render toonstage_sim_performer
   LABELS sim data)
+
+# `toonstage gallery` as a user runs it, on the first frames of the CMU jump (tests/data).
+if(TARGET toonstage)
+  toonstage_test(toonstage_gallery_cli_tests
+    SOURCES gallery_cli_test.cpp
+    DEPS opencv_core opencv_imgcodecs nlohmann_json::nlohmann_json
+    LABELS data sim)
+  target_compile_definitions(toonstage_gallery_cli_tests PRIVATE
+    TOONSTAGE_CLI="$<TARGET_FILE:toonstage>")
+  add_dependencies(toonstage_gallery_cli_tests toonstage)
+endif()
