@@ -66,12 +66,14 @@ const ts::StretchParams kDefaults{};
 
 struct Options {
   std::vector<std::string> clips;
-  std::string output, surface, marker_set, joint = "Hips";
+  std::string output, surface, cage, bind, marker_set, joint = "Hips";
+  double regularisation = 1e-6;
   std::string figures = "stretch,filter,cage,toon";
   double sigma = kDefaults.filter.sigma_s;
   double amplitude = kDefaults.filter.amplitude;
   double elongation_gain = kDefaults.elongation.gain;
   int instants = 5, frames = 0, width = 480, height = 360;
+  bool append = false;
 };
 
 // Display colours (linear RGB for the meshes): the original in blue, the result in red.
@@ -84,22 +86,32 @@ std::string fmt(const char* f, double v) {
   return b;
 }
 
-// A clip through the §3 stylizer, positions turned Y-up for display.
+// A clip through the §3 stylizer, and the rotation that turns its positions Y-up for display.
 struct Stylized {
   std::string name;
   mo::Skeleton skeleton;
   double rate = 0;
   ts::StretchResult result;
-  bool z_up = false;
+  Eigen::Matrix3d to_display = Eigen::Matrix3d::Identity();
+  std::string up = "+y";
 };
 
-Eigen::MatrixX3d display(const Eigen::MatrixX3d& p, bool z_up) {
-  if (!z_up) return p;
-  Eigen::MatrixX3d q(p.rows(), 3);  // Z-up (C3D) to Y-up, as the daemon's solve stage turns it
-  q.col(0) = p.col(0);
-  q.col(1) = p.col(2);
-  q.col(2) = -p.col(1);
-  return q;
+Eigen::MatrixX3d display(const Eigen::MatrixX3d& p, const Eigen::Matrix3d& R) {
+  return p * R.transpose();
+}
+
+// A C3D's vertical axis: the one the first frame's pose spans most (a performer is taller than
+// wide), pointing away from the floor (lab frames put the floor at 0, the body above it). C3D
+// files differ: Vicon and Qualisys are Z-up, c3d.org's Dance is X-up.
+Eigen::Matrix3d up_to_y(const Eigen::MatrixX3d& pose, std::string* name) {
+  const Eigen::Vector3d span = pose.colwise().maxCoeff() - pose.colwise().minCoeff();
+  int axis = 0;
+  span.maxCoeff(&axis);
+  const double sign = pose.col(axis).mean() >= 0 ? 1.0 : -1.0;
+  Eigen::Vector3d up = Eigen::Vector3d::Zero();
+  up(axis) = sign;
+  *name = std::string(sign > 0 ? "+" : "-") + "xyz"[axis];
+  return Eigen::Quaterniond::FromTwoVectors(up, Eigen::Vector3d::UnitY()).toRotationMatrix();
 }
 
 ts::StretchParams stretch_params(const Options& o, tf::FilterMode mode) {
@@ -135,7 +147,7 @@ Stylized stylize(const Options& o, const std::string& path, tf::FilterMode mode)
     s.skeleton = m.clip.skeleton;
     s.rate = c.rate;
     s.result = std::move(m.result);
-    s.z_up = true;
+    s.to_display = up_to_y(s.result.original.front(), &s.up);
     if (o.frames > 0 && o.frames < s.result.stats.frames) {
       const auto n = static_cast<std::size_t>(o.frames);
       s.result.original.resize(n), s.result.filtered.resize(n), s.result.stretched.resize(n);
@@ -262,16 +274,18 @@ cv::Mat hconcat(const std::vector<cv::Mat>& panels) {
 struct Gallery {
   fs::path dir;
   json figures = json::array();
-  std::vector<std::string> md;
   void add(const std::string& file, const std::string& title, const std::vector<std::string>& lines,
            json numbers) {
     numbers["file"] = file;
     numbers["title"] = title;
     numbers["caption"] = lines;
+    // A figure made again (an --append run) replaces its earlier version.
+    for (auto it = figures.begin(); it != figures.end(); ++it)
+      if ((*it)["file"] == file) {
+        *it = numbers;
+        return;
+      }
     figures.push_back(numbers);
-    md.push_back("## " + title + "\n\n![" + title + "](" + file + ")\n");
-    for (const auto& l : lines) md.push_back("- " + l);
-    md.push_back("");
   }
 };
 
@@ -297,7 +311,9 @@ void stretch_figure(const Options& o, const Stylized& s, Gallery& g) {
   const int k = std::min(o.instants, span);
   std::vector<int> picks;
   for (int i = 0; i < k; ++i) {
-    const int a = edge + span * i / k, b = std::max(a + 1, edge + span * (i + 1) / k);
+    // The central 60 % of each stretch of the clip, so two picks never sit side by side.
+    const int s0 = edge + span * i / k, s1 = std::max(s0 + 1, edge + span * (i + 1) / k);
+    const int a = s0 + (s1 - s0) / 5, b = std::max(a + 1, s1 - (s1 - s0) / 5);
     int best = a;
     double dev = -1;
     for (int t = a; t < b; ++t) {
@@ -320,8 +336,8 @@ void stretch_figure(const Options& o, const Stylized& s, Gallery& g) {
     std::vector<Eigen::MatrixX3d> orig, str;
     double spacing = 0;
     for (const int t : picks) {
-      Eigen::MatrixX3d p = display(R.original[static_cast<std::size_t>(t)], s.z_up);
-      Eigen::MatrixX3d q = display(R.stretched[static_cast<std::size_t>(t)], s.z_up);
+      Eigen::MatrixX3d p = display(R.original[static_cast<std::size_t>(t)], s.to_display);
+      Eigen::MatrixX3d q = display(R.stretched[static_cast<std::size_t>(t)], s.to_display);
       Eigen::RowVector3d root = p.row(0);
       root.y() = 0;
       p.rowwise() -= root, q.rowwise() -= root;
@@ -376,6 +392,7 @@ void stretch_figure(const Options& o, const Stylized& s, Gallery& g) {
         {{"kind", "stretch"},
          {"clip", s.name},
          {"rate_hz", s.rate},
+         {"up_axis", s.up},
          {"frames", n},
          {"end_frames_skipped", edge},
          {"sigma_s", o.sigma},
@@ -402,7 +419,8 @@ void filter_figure(const Options& o, const std::string& path, const Stylized& re
   auto vertical = [&](const std::vector<Eigen::MatrixX3d>& P) {
     std::vector<double> y(static_cast<std::size_t>(n));
     for (int t = 0; t < n; ++t)
-      y[static_cast<std::size_t>(t)] = display(P[static_cast<std::size_t>(t)], review.z_up)(j, 1);
+      y[static_cast<std::size_t>(t)] =
+          display(P[static_cast<std::size_t>(t)], review.to_display)(j, 1);
     return y;
   };
   const std::vector<double> y0 = vertical(review.result.original);
@@ -482,7 +500,7 @@ void filter_figure(const Options& o, const std::string& path, const Stylized& re
   cv::vconcat(panels, img);
   const std::string file = "filter_" + clip_stem(review.name) + ".png";
   write_png(tr::with_caption(img, lines), g.dir / file);
-  g.add(file, "The cartoon filter on " + joint + "'s trajectory (" + review.name + ")", lines,
+  g.add(file, "The cartoon filter on one joint's trajectory: " + joint + ", " + review.name, lines,
         {{"kind", "filter"},
          {"clip", review.name},
          {"joint", joint},
@@ -533,16 +551,25 @@ int cage_figure(const Options& o, Gallery& g, su::TriMesh* posed) {
   const int count = o.frames > 0 ? std::min(o.frames, seq.frame_count()) : seq.frame_count();
   std::vector<su::TriMesh> in;
   for (int i = 0; i < count; ++i) in.push_back(seq.read(i));
-  const su::TriMesh& bind = in.front();
+  // The bind pose: the template's rest pose the cage was made for (skin --write-rest), else the
+  // first frame; the cage: a file (skin --write-cage: the humanoid cage), else a box.
+  const su::TriMesh bind = o.bind.empty() ? in.front() : su::read_mesh(o.bind);
+  if (bind.V.rows() != in.front().V.rows() || bind.F != in.front().F)
+    throw toonstage::Error(o.bind + ": the bind mesh's vertices/faces differ from the sequence's");
   const auto b = su::bounds(bind.V);
   const su::TriMesh cage =
-      su::make_box_cage(bind.V, 0.02 * (b.row(1) - b.row(0)).maxCoeff(), {4, 8, 3});
+      o.cage.empty() ? su::make_box_cage(bind.V, 0.02 * (b.row(1) - b.row(0)).maxCoeff(), {4, 8, 3})
+                     : su::read_mesh(o.cage);
+  const auto check = su::check_cage(cage, bind.V);
+  if (!check.ok())
+    throw toonstage::Error("the cage does not enclose the bind mesh: " + check.summary());
   su::HarmonicOptions ho;
   ho.resolution = 40;
   const su::CageWeights W = su::reduce_weights(su::harmonic_coordinates(cage, bind.V, ho), 16);
   su::CageFilterParams p;
   p.filter.sigma_s = o.sigma;
   p.filter.amplitude = o.amplitude;
+  p.regularisation = o.regularisation;
   su::CageFilter filter(W, cage.V, rate, p);
   std::vector<Eigen::MatrixXd> fitted(in.size()), out_v(in.size()), out_c(in.size());
   double residual_max = 0;
@@ -570,9 +597,9 @@ int cage_figure(const Options& o, Gallery& g, su::TriMesh* posed) {
   after_mesh.V = out_v[best];
   after_mesh.N = su::vertex_normals(after_mesh.V, after_mesh.F);
   const double extent = (b.row(1) - b.row(0)).maxCoeff();
-  const double line_r = 0.006 * extent;
+  const double line_r = 0.0035 * extent;
   su::TriMesh before = with_colour(in[best], kOriginal);
-  append(before, cage_lines(cage, fitted[best], line_r, {0.1f, 0.1f, 0.1f}));
+  append(before, cage_lines(cage, fitted[best], line_r, {0.25f, 0.25f, 0.25f}));
   su::TriMesh after = with_colour(after_mesh, kResult);
   append(after, cage_lines(cage, out_c[best], line_r, {0.35f, 0.02f, 0.02f}));
   Box box;
@@ -594,7 +621,10 @@ int cage_figure(const Options& o, Gallery& g, su::TriMesh* posed) {
   std::vector<std::string> lines = {
       dir.filename().string() + ": frame " + std::to_string(best) + " of " + std::to_string(count) +
           " (" + fmt("%.4g", rate) + " Hz), " + std::to_string(bind.vertex_count()) +
-          " vertices, box cage " + std::to_string(cage.vertex_count()) +
+          " vertices; " +
+          (o.cage.empty() ? std::string("a box cage")
+                          : "cage " + fs::path(o.cage).filename().string()) +
+          ": " + std::to_string(cage.vertex_count()) +
           " handles, harmonic coordinates (res 40, 16 kept)",
       "sigma " + fmt("%.3f", o.sigma) + " s   A " + fmt("%.2f", o.amplitude) + "   lookahead " +
           std::to_string(la) + " frames (" + fmt("%.1f", la_ms) +
@@ -611,6 +641,8 @@ int cage_figure(const Options& o, Gallery& g, su::TriMesh* posed) {
          {"frames", count},
          {"rate_hz", rate},
          {"handles", cage.vertex_count()},
+         {"cage", o.cage.empty() ? "box" : fs::path(o.cage).filename().string()},
+         {"regularisation", o.regularisation},
          {"sigma_s", o.sigma},
          {"amplitude", o.amplitude},
          {"lookahead_frames", la},
@@ -699,6 +731,17 @@ int run(const Options& o) {
   Gallery g;
   g.dir = o.output;
   fs::create_directories(g.dir);
+  json clips = json::array();
+  if (o.append && fs::exists(g.dir / "gallery.json")) {
+    std::ifstream in(g.dir / "gallery.json");
+    const json old = json::parse(in, nullptr, false);
+    if (old.is_discarded() || !old.contains("figures"))
+      throw toonstage::Error((g.dir / "gallery.json").string() + ": not a gallery to append to");
+    g.figures = old["figures"];
+    if (old.contains("clips")) clips = old["clips"];
+  }
+  for (const auto& c : o.clips)
+    if (std::find(clips.begin(), clips.end(), c) == clips.end()) clips.push_back(c);
   for (std::size_t i = 0; i < o.clips.size(); ++i) {
     const bool first = i == 0;
     if (!want.count("stretch") && !(first && want.count("filter"))) break;
@@ -719,15 +762,19 @@ int run(const Options& o) {
 
   json doc;
   doc["generator"] = "toonstage gallery";
-  doc["clips"] = o.clips;
-  doc["surface"] = o.surface;
+  doc["clips"] = clips;
   doc["figures"] = g.figures;
   std::ofstream(g.dir / "gallery.json") << doc.dump(2) << "\n";
   std::ofstream md(g.dir / "index.md");
-  md << "# Gallery\n\nGenerated by `toonstage gallery` (`scripts/gallery.sh` regenerates this "
-        "folder "
-        "from tests/data); the numbers are also in gallery.json.\n\n";
-  for (const auto& l : g.md) md << l << "\n";
+  md << "# Gallery\n\nThe paper's figures on the repository's sample clips, made by `toonstage "
+        "gallery` (`scripts/gallery.sh` regenerates this folder from tests/data). Each picture's "
+        "numbers are drawn under it, and are also in gallery.json.\n\n";
+  for (const auto& f : g.figures) {
+    md << "## " << f["title"].get<std::string>() << "\n\n![" << f["title"].get<std::string>()
+       << "](" << f["file"].get<std::string>() << ")\n\n";
+    for (const auto& l : f["caption"]) md << "- " << l.get<std::string>() << "\n";
+    md << "\n";
+  }
   std::printf("wrote %zu figures to %s\n", g.figures.size(), g.dir.string().c_str());
   return 0;
 }
@@ -747,6 +794,19 @@ toonstage::cli::CommandRegistrar reg(
              "--surface", o->surface,
              "mesh sequence for the cage figure (from `toonstage skin performer CLIP -o SEQ`)")
           ->check(CLI::ExistingDirectory);
+      sub.add_option(
+             "--cage", o->cage,
+             "cage of the cage figure (e.g. `toonstage skin ... --write-cage`); default: a box")
+          ->check(CLI::ExistingFile);
+      sub.add_option(
+             "--bind", o->bind,
+             "bind mesh of the cage (e.g. `toonstage skin ... --write-rest`); default: frame 0")
+          ->check(CLI::ExistingFile);
+      sub.add_option("--regularisation", o->regularisation, "cage fit's pull to the previous frame")
+          ->capture_default_str()
+          ->check(CLI::Range(0.0, 1.0));
+      sub.add_flag("--append", o->append,
+                   "add to the folder's gallery.json and index.md instead of starting them anew");
       sub.add_option("--figures", o->figures, "comma-separated: stretch, filter, cage, toon")
           ->capture_default_str();
       sub.add_option("--marker-set", o->marker_set, "YAML marker set for C3D clips")

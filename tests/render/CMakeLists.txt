@@ -26,7 +26,7 @@ toonstage_test(toonstage_render_outline_search_tests
 if(TARGET toonstage)
   toonstage_test(toonstage_gallery_cli_tests
     SOURCES gallery_cli_test.cpp
-    DEPS opencv_core opencv_imgcodecs nlohmann_json::nlohmann_json
+    DEPS opencv_core opencv_imgproc opencv_imgcodecs nlohmann_json::nlohmann_json
     LABELS data sim)
   target_compile_definitions(toonstage_gallery_cli_tests PRIVATE
     TOONSTAGE_CLI="$<TARGET_FILE:toonstage>")

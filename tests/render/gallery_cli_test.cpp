@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include <cstdio>
 #include <cstdlib>
@@ -141,6 +142,34 @@ TEST(GalleryCli, TheStretchedPoseDiffersFromTheOriginalWhereTheBoneRatioSaysSo) 
   EXPECT_GT(deviation, 0.05);
   // Bones a few percent longer or shorter move the figure by pixels: the original shows beside it.
   EXPECT_GT(ghost_only_pixels(img1), 300);
+}
+
+// The C3D path: markers through the marker solve (the stretch command's driver) with the dance's
+// own marker set, its X-up lab frame found and turned Y-up for the picture.
+TEST(GalleryCli, TheC3dDanceGoesThroughTheMarkerSolve) {
+  const auto clip = toonstage::test::shared_data_file("c3d-org/Dance.c3d");
+  if (!clip) GTEST_SKIP() << toonstage::test::skip_reason();
+  toonstage::test::TempDir dir;
+  const fs::path set = toonstage::test::source_dir() / "config/marker-sets/dance-40.yaml";
+  const fs::path out = dir.path() / "g";
+  ASSERT_EQ(run("gallery " + clip->string() + " --marker-set " + set.string() +
+                    " --figures stretch --frames 200 --width 320 --height 240 -o " + out.string(),
+                dir.path() / "log"),
+            0)
+      << read(dir.path() / "log");
+  const json f = load_gallery(out)["figures"][0];
+  EXPECT_EQ(f["up_axis"], "+x");
+  EXPECT_EQ(f["frames"], 200);
+  EXPECT_EQ(f["lookahead_frames"], 10);  // 3 sigma at 65.05 Hz
+  const cv::Mat img = cv::imread((out / f["file"].get<std::string>()).string());
+  ASSERT_FALSE(img.empty());
+  EXPECT_GT(drawn_share(img), 0.03);
+  // Standing figures span the front view's height (its panel is the top 240 rows; below its label).
+  cv::Mat ink;
+  cv::inRange(img(cv::Rect(0, 30, img.cols, 210)), cv::Scalar(0, 0, 0), cv::Scalar(200, 200, 255),
+              ink);
+  const cv::Rect box = cv::boundingRect(ink);
+  EXPECT_GT(box.height, 150) << "the figures lie down: wrong up axis";
 }
 
 }  // namespace
