@@ -95,13 +95,23 @@ cv::Mat draw_plot(const LinePlot& plot, int width, int height) {
     const int ty = std::clamp(c.y - 10, area.y + ts.height + 2, area.y + area.height - 4);
     cv::putText(img, m.label, {tx, ty}, kFont, 0.45, m.bgr, 1, cv::LINE_AA);
   }
-  // Legend, top left inside the plot.
-  int ly = area.y + 16;
+  // Legend, in the corner asked for, inside the plot.
+  int entries = 0, widest = 0;
+  for (const auto& s : plot.series)
+    if (!s.label.empty()) {
+      ++entries;
+      widest = std::max(widest, cv::getTextSize(s.label, kFont, 0.42, 1, nullptr).width);
+    }
+  const bool right_side =
+      plot.legend == LegendCorner::kTopRight || plot.legend == LegendCorner::kBottomRight;
+  const bool bottom_side =
+      plot.legend == LegendCorner::kBottomLeft || plot.legend == LegendCorner::kBottomRight;
+  const int lx = right_side ? area.x + area.width - widest - 46 : area.x + 8;
+  int ly = bottom_side ? area.y + area.height - 16 * entries + 6 : area.y + 16;
   for (const auto& s : plot.series) {
     if (s.label.empty()) continue;
-    cv::line(img, {area.x + 8, ly - 4}, {area.x + 30, ly - 4}, s.bgr, s.thickness, cv::LINE_AA);
-    cv::putText(img, s.label, {area.x + 36, ly}, kFont, 0.42, cv::Scalar(30, 30, 30), 1,
-                cv::LINE_AA);
+    cv::line(img, {lx, ly - 4}, {lx + 22, ly - 4}, s.bgr, s.thickness, cv::LINE_AA);
+    cv::putText(img, s.label, {lx + 28, ly}, kFont, 0.42, cv::Scalar(30, 30, 30), 1, cv::LINE_AA);
     ly += 16;
   }
   if (!plot.title.empty())

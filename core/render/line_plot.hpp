@@ -21,8 +21,11 @@ struct PlotMark {
   cv::Scalar bgr{0, 0, 255};
 };
 
+enum class LegendCorner { kTopLeft, kBottomLeft, kTopRight, kBottomRight };
+
 struct LinePlot {
   std::string title, x_label, y_label;
+  LegendCorner legend = LegendCorner::kTopLeft;  // where the curves leave room
   std::vector<PlotSeries> series;
   std::vector<PlotMark> marks;  // a ring at (x, y) and its label
   std::vector<double> x_lines;  // dashed vertical lines (e.g. the fastest instant)

@@ -438,11 +438,31 @@ void filter_figure(const Options& o, const std::string& path, const Stylized& re
   tf::CartoonFilterParams fp = stretch_params(o, tf::FilterMode::kReview).filter;
   const int window = 2 * tf::kernel_radius(fp, review.rate);
   const int a0 = std::max(0, fast - window), a1 = std::min(n - 1, fast + window);
-  std::vector<cv::Mat> panels;
+  // Top: the trajectory as it looks (original, review and live). Bottom: what the filter adds,
+  // filtered - original, around the fastest move, with the anticipation before and the
+  // follow-through after it marked: a few percent of the move, invisible at the top's scale.
+  tr::LinePlot whole, added;
+  whole.title = review.name + ": " + joint + " height (file units)";
+  whole.x_label = "time (s)";
+  whole.legend = tr::LegendCorner::kTopRight;
+  whole.series.push_back({time, y0, cv::Scalar(150, 150, 150), 3, "original"});
+  whole.x_lines.push_back(time[static_cast<std::size_t>(fast)]);
+  whole.x_bands.emplace_back(time[static_cast<std::size_t>(a0)],
+                             time[static_cast<std::size_t>(a1)]);
+  added.title = "filtered - original around the fastest move (dashed; the shaded span above)";
+  added.x_label = "time (s)";
+  added.legend = tr::LegendCorner::kBottomLeft;
+  added.x_lines.push_back(time[static_cast<std::size_t>(fast)]);
+  {
+    const std::vector<double> tz = {time[static_cast<std::size_t>(a0)],
+                                    time[static_cast<std::size_t>(a1)]};
+    added.series.push_back({tz, {0.0, 0.0}, cv::Scalar(190, 190, 190), 1, ""});
+  }
   json modes = json::array();
   std::vector<std::string> lines;
   for (const Stylized* s : {&review, &live}) {
     const bool is_live = s == &live;
+    const cv::Scalar colour = is_live ? cv::Scalar(0, 140, 255) : cv::Scalar(200, 60, 20);
     const std::vector<double> yf = vertical(s->result.filtered);
     // Anticipation: the filtered curve's largest step against the move before it; follow-through:
     // its largest step past the original after it.
@@ -458,23 +478,34 @@ void filter_figure(const Options& o, const std::string& path, const Stylized& re
     }
     const int la = s->result.stats.lookahead_frames;
     const double la_ms = 1000.0 * la / s->rate;
-    tr::LinePlot plot;
-    plot.title = std::string(is_live ? "live" : "review") + " mode: " + joint +
-                 " height, lookahead " + std::to_string(la) + " frames (" + fmt("%.1f", la_ms) +
-                 " ms)";
-    plot.x_label = "time (s)";
-    plot.y_label = "";
-    plot.series.push_back({time, y0, cv::Scalar(150, 150, 150), 3, "original"});
-    plot.series.push_back({time, yf, cv::Scalar(200, 60, 20), 2, "cartoon-filtered"});
-    plot.x_lines.push_back(time[static_cast<std::size_t>(fast)]);
-    plot.x_bands.emplace_back(time[static_cast<std::size_t>(a0)],
-                              time[static_cast<std::size_t>(a1)]);
-    plot.marks.push_back({time[static_cast<std::size_t>(ant)], yf[static_cast<std::size_t>(ant)],
-                          "anticipation " + fmt("%.3g", -ant_d), cv::Scalar(30, 140, 30)});
-    plot.marks.push_back({time[static_cast<std::size_t>(fol)], yf[static_cast<std::size_t>(fol)],
-                          "follow-through " + fmt("%.3g", fol_d), cv::Scalar(20, 20, 200)});
-    panels.push_back(tr::draw_plot(plot, 2 * o.width, 300));
-    modes.push_back({{"mode", is_live ? "live" : "review"},
+    const std::string mode = is_live ? "live" : "review";
+    // Bone ratios away from the clip's ends (the review kernel's reach), beside the whole clip's.
+    Ratio inner{1e300, -1e300};
+    const int edge = review.result.stats.lookahead_frames + 1;
+    const auto bones = s->skeleton.bones();
+    for (int t = edge; t < n - edge; ++t) {
+      const Ratio r = bone_ratio(s->result.original[static_cast<std::size_t>(t)],
+                                 s->result.stretched[static_cast<std::size_t>(t)], bones);
+      inner.min = std::min(inner.min, r.min), inner.max = std::max(inner.max, r.max);
+    }
+    if (inner.max < 0) inner = {1, 1};
+    const std::string label =
+        mode + ", lookahead " + std::to_string(la) + " frames (" + fmt("%.1f", la_ms) + " ms)";
+    whole.series.push_back({time, yf, colour, 2, label});
+    std::vector<double> tw, dw;
+    for (int t = a0; t <= a1; ++t) {
+      tw.push_back(time[static_cast<std::size_t>(t)]);
+      dw.push_back(yf[static_cast<std::size_t>(t)] - y0[static_cast<std::size_t>(t)]);
+    }
+    added.series.push_back({tw, dw, colour, 2, label});
+    auto diff = [&](int t) {
+      return yf[static_cast<std::size_t>(t)] - y0[static_cast<std::size_t>(t)];
+    };
+    added.marks.push_back({time[static_cast<std::size_t>(ant)], diff(ant),
+                           mode + " anticipation " + fmt("%.3g", -ant_d), colour});
+    added.marks.push_back({time[static_cast<std::size_t>(fol)], diff(fol),
+                           mode + " follow-through " + fmt("%.3g", fol_d), colour});
+    modes.push_back({{"mode", mode},
                      {"lookahead_frames", la},
                      {"lookahead_ms", la_ms},
                      {"anticipation_frame", ant},
@@ -482,15 +513,20 @@ void filter_figure(const Options& o, const std::string& path, const Stylized& re
                      {"follow_through_frame", fol},
                      {"follow_through", fol_d},
                      {"bone_ratio_min", s->result.stats.bone_ratio_min},
-                     {"bone_ratio_max", s->result.stats.bone_ratio_max}});
+                     {"bone_ratio_max", s->result.stats.bone_ratio_max},
+                     {"bone_ratio_min_away_from_ends", inner.min},
+                     {"bone_ratio_max_away_from_ends", inner.max}});
     lines.push_back(std::string(is_live ? "live  " : "review") + ": lookahead " +
                     std::to_string(la) + " frames (" + fmt("%.1f", la_ms) + " ms), anticipation " +
                     fmt("%.3g", -ant_d) + " at t " + fmt("%.3f", ant / s->rate) +
                     " s, follow-through " + fmt("%.3g", fol_d) + " at t " +
-                    fmt("%.3f", fol / s->rate) + " s, bone ratio " +
+                    fmt("%.3f", fol / s->rate) + " s; bone ratio " + fmt("%.3f", inner.min) + "-" +
+                    fmt("%.3f", inner.max) + " away from the ends, " +
                     fmt("%.3f", s->result.stats.bone_ratio_min) + "-" +
-                    fmt("%.3f", s->result.stats.bone_ratio_max));
+                    fmt("%.3f", s->result.stats.bone_ratio_max) + " over the whole clip");
   }
+  const std::vector<cv::Mat> panels = {tr::draw_plot(whole, 2 * o.width, 300),
+                                       tr::draw_plot(added, 2 * o.width, 300)};
   lines.insert(lines.begin(), review.name + ", joint " + joint + " (height, file units): sigma " +
                                   fmt("%.3f", o.sigma) + " s   A " + fmt("%.2f", o.amplitude) +
                                   "   fastest move at t " + fmt("%.3f", fast / review.rate) +

@@ -1,5 +1,6 @@
 toonstage_test(toonstage_render_tests
   SOURCES toon_renderer_test.cpp toon_map_test.cpp frame_encode_test.cpp outline_edges_test.cpp
+          gallery_helpers_test.cpp
   DEPS toonstage_core_render
   LABELS unit)
 
