@@ -78,7 +78,7 @@ struct Options {
 
 // Display colours (linear RGB for the meshes): the original in blue, the result in red.
 const Eigen::Vector3f kOriginal(0.03f, 0.16f, 0.85f), kResult(0.80f, 0.06f, 0.03f);
-constexpr double kGhostOpacity = 0.45;
+constexpr double kGhostOpacity = 0.5;
 
 std::string fmt(const char* f, double v) {
   char b[64];
@@ -252,7 +252,9 @@ su::TriMesh poses_mesh(const std::vector<Eigen::MatrixX3d>& poses,
 cv::Mat superpose(tr::ToonRenderer& r, const su::TriMesh& ghost, const su::TriMesh& solid,
                   const ta::Camera& cam, const tr::ToonParams& params) {
   cv::Mat ghost_mask, solid_mask;
-  const cv::Mat g = r.render_toon(ghost, cam, params, {}, &ghost_mask);
+  tr::ToonParams ghost_params = params;
+  ghost_params.beta = std::max(params.beta, 0.85);  // mostly its own colour: reads as "the other"
+  const cv::Mat g = r.render_toon(ghost, cam, ghost_params, {}, &ghost_mask);
   const cv::Mat s = r.render_toon(solid, cam, params, {}, &solid_mask);
   cv::Mat canvas(g.size(), CV_8UC3, cv::Scalar(255, 255, 255));
   tr::composite_layer(canvas, g, ghost_mask, kGhostOpacity);
@@ -580,7 +582,7 @@ su::TriMesh cage_lines(const su::TriMesh& cage, const Eigen::MatrixXd& handles, 
 }
 
 // Fig. 8: the captured surface and its fitted cage, and both after the cage filter.
-int cage_figure(const Options& o, Gallery& g, su::TriMesh* posed) {
+int cage_figure(const Options& o, Gallery& g, su::TriMesh* posed, std::string* pose_note) {
   const fs::path dir(o.surface);
   const double rate = sequence_rate(dir);
   su::MeshSequenceReader seq(dir);
@@ -664,7 +666,7 @@ int cage_figure(const Options& o, Gallery& g, su::TriMesh* posed) {
           " handles, harmonic coordinates (res 40, 16 kept)",
       "sigma " + fmt("%.3f", o.sigma) + " s   A " + fmt("%.2f", o.amplitude) + "   lookahead " +
           std::to_string(la) + " frames (" + fmt("%.1f", la_ms) +
-          " ms)   variant detail (v + W(c~ - c))",
+          " ms)   variant detail (v + W(c~ - c))   bone ratio: none (a surface, no bones)",
       "surface moved by the filter: mean " + fmt("%.4f", best_mean) + "  max " +
           fmt("%.4f", best_max) + " (units; extent " + fmt("%.3f", extent) +
           ")   fit residual max " + fmt("%.2g", residual_max)};
@@ -687,11 +689,17 @@ int cage_figure(const Options& o, Gallery& g, su::TriMesh* posed) {
          {"displacement_max", best_max},
          {"fit_residual_max", residual_max}});
   if (posed) *posed = after_mesh;
+  if (pose_note)
+    *pose_note = "pose: frame " + std::to_string(best) + " of " + dir.filename().string() +
+                 " after the cage filter (sigma " + fmt("%.3f", o.sigma) + " s, A " +
+                 fmt("%.2f", o.amplitude) + ", lookahead " + std::to_string(la) + " frames, " +
+                 fmt("%.1f", la_ms) + " ms)";
   return static_cast<int>(best);
 }
 
 // Fig. 12: the toon look, tau = (1 - beta) toon[n.l] + beta sigma, over beta and outlines.
-void toon_figure(const Options& o, Gallery& g, const su::TriMesh* posed) {
+void toon_figure(const Options& o, Gallery& g, const su::TriMesh* posed,
+                 const std::string& pose_note) {
   toonstage::sim::Performer perf = toonstage::sim::make_performer();
   su::TriMesh mesh = perf.mesh;
   const bool use_pose = posed && posed->V.rows() == mesh.V.rows() && posed->F == mesh.F;
@@ -738,7 +746,7 @@ void toon_figure(const Options& o, Gallery& g, const su::TriMesh* posed) {
           ", beta 0 / 0.35 / 0.7, outlines 3 px (top) and none (bottom)",
       "sigma: the performer's albedo + per-vertex noise (0.06), diffusion-contraction mu 0.3, 4 "
       "iterations; " +
-          std::string(use_pose ? "pose: the cage figure's filtered frame" : "pose: rest")};
+          (use_pose ? pose_note : std::string("pose: the performer's rest pose"))};
   const std::string file = "toon_look.png";
   write_png(tr::with_caption(img, lines), g.dir / file);
   g.add(file, "Fig. 12 style: the toon look at beta 0, 0.35, 0.7, with and without outlines", lines,
@@ -789,12 +797,13 @@ int run(const Options& o) {
                 s.result.stats.lookahead_frames);
   }
   su::TriMesh posed;
+  std::string pose_note;
   bool have_pose = false;
   if (want.count("cage") && !o.surface.empty()) {
-    cage_figure(o, g, &posed);
+    cage_figure(o, g, &posed, &pose_note);
     have_pose = true;
   }
-  if (want.count("toon")) toon_figure(o, g, have_pose ? &posed : nullptr);
+  if (want.count("toon")) toon_figure(o, g, have_pose ? &posed : nullptr, pose_note);
 
   json doc;
   doc["generator"] = "toonstage gallery";
