@@ -140,7 +140,12 @@ Stylized stylize(const Options& o, const std::string& path, tf::FilterMode mode)
     s.rate = clip.rate();
     s.result = ts::stretch_clip(clip, p);
   } else if (ext == ".c3d") {
-    const mo::C3dFile c = mo::read_c3d(path);
+    mo::C3dFile c = mo::read_c3d(path);
+    if (o.frames > 0 && o.frames < c.frame_count()) {  // the first frames only, as for a BVH
+      c.points = c.points.topRows(o.frames).eval();
+      c.residuals = c.residuals.topRows(o.frames).eval();
+      c.valid = c.valid.topRows(o.frames).eval();
+    }
     const mo::MarkerSet set =
         o.marker_set.empty() ? mo::cmu31_marker_set() : mo::load_marker_set(o.marker_set);
     ts::MarkerStretch m = ts::stretch_markers(c, set, p);
@@ -148,10 +153,6 @@ Stylized stylize(const Options& o, const std::string& path, tf::FilterMode mode)
     s.rate = c.rate;
     s.result = std::move(m.result);
     s.to_display = up_to_y(s.result.original.front(), &s.up);
-    if (o.frames > 0 && o.frames < s.result.stats.frames) {
-      const auto n = static_cast<std::size_t>(o.frames);
-      s.result.original.resize(n), s.result.filtered.resize(n), s.result.stretched.resize(n);
-    }
   } else {
     throw toonstage::Error(path + ": expected a .bvh or .c3d clip");
   }
@@ -803,6 +804,8 @@ int run(const Options& o) {
     cage_figure(o, g, &posed, &pose_note);
     have_pose = true;
   }
+  if (want.count("cage") && o.surface.empty())
+    std::printf("no cage figure: it needs --surface SEQ (toonstage skin performer CLIP -o SEQ)\n");
   if (want.count("toon")) toon_figure(o, g, have_pose ? &posed : nullptr, pose_note);
 
   json doc;
