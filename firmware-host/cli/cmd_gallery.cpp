@@ -357,13 +357,29 @@ void stretch_figure(const Options& o, const Stylized& s, Gallery& g) {
       orig[i].rowwise() += shift, str[i].rowwise() += shift;
       box.add(orig[i]), box.add(str[i]);
     }
-    return superpose(r, poses_mesh(orig, bones, radius, kOriginal),
-                     poses_mesh(str, bones, radius, kResult),
-                     framing_camera(box, dir, 2 * o.width, o.height), params);
+    // Room below the feet for each instant's numbers.
+    box.lo.y() -= 0.12 * height;
+    const ta::Camera cam = framing_camera(box, dir, 2 * o.width, o.height);
+    cv::Mat img = superpose(r, poses_mesh(orig, bones, radius, kOriginal),
+                            poses_mesh(str, bones, radius, kResult), cam, params);
+    for (std::size_t i = 0; i < orig.size(); ++i) {
+      const auto& rr = ratio[static_cast<std::size_t>(picks[i])];
+      const Eigen::Vector3d c = orig[i].colwise().mean().transpose();
+      const double feet = std::min(orig[i].col(1).minCoeff(), str[i].col(1).minCoeff());
+      const cv::Point2d at = cam.project({c.x(), feet - 0.02 * height, c.z()});
+      const std::string text =
+          "f" + std::to_string(picks[i]) + " " + fmt("%.2f", rr.min) + "-" + fmt("%.2f", rr.max);
+      const int w = cv::getTextSize(text, cv::FONT_HERSHEY_SIMPLEX, 0.38, 1, nullptr).width;
+      tr::draw_label(img, text,
+                     {std::clamp(static_cast<int>(at.x) - w / 2, 0, img.cols - w - 8),
+                      std::clamp(static_cast<int>(at.y), 0, img.rows - 18)},
+                     0.38);
+    }
+    return img;
   };
   cv::Mat front = view({0, 0, 1});
   cv::Mat side = view({1, 0, 0});
-  tr::draw_label(front, "front (+Z)", {6, 6});
+  tr::draw_label(front, "front (+Z); under each pose: frame, bone ratio min-max", {6, 6});
   tr::draw_label(side, "side (+X)", {6, 6});
 
   const auto& st = R.stats;
