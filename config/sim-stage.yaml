@@ -39,7 +39,7 @@ stretch:                     # §3.2 (the defaults, shared with `toonstage stret
 
 appearance:
   beta: 0.35
-  mu: 0.3
+  mu: 0.6
 
 render:
   width: 1280

@@ -69,7 +69,7 @@ surface:
 
 appearance:
   beta: 0.4
-  mu: 0.3
+  mu: 0.6
 
 render:
   width: 1280

@@ -30,7 +30,7 @@ struct LiveParams {
   double elongation_clamp = kStylizerDefaults.elongation.clamp;
   int smooth_iterations = kStylizerDefaults.smooth_iterations;  // temporal smoothing passes
   double beta = 0.35;                                           // [β] video colour vs toon map mix
-  double mu = 0.3;               // [μ] diffusion–contraction damping
+  double mu = 0.6;               // [μ] diffusion–contraction damping (L = U/2: the former 0.3)
   int diffusion_iterations = 4;  // diffusion–contraction passes
   std::vector<std::string> toon_map{"#0b1030", "#1d3c9c", "#4f86f7", "#b8d4ff"};  // dark->lit
   bool outline = true;        // black silhouette outline
