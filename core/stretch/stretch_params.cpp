@@ -107,6 +107,28 @@ std::vector<JointEdit> load_edits(const std::filesystem::path& path) {
   return parse_edits(ss.str(), path.string());
 }
 
+std::string format_edits(const std::vector<JointEdit>& edits) {
+  // Written by hand, not by YAML::Emitter: a flow list per edit keeps one edit to a line, as
+  // people write them, and the numbers round-trip exactly.
+  std::ostringstream out;
+  out.precision(17);
+  out << "# toonstage stretch edits (toonstage stretch --edits FILE, stretch.edits)\n";
+  out << "edits:" << (edits.empty() ? " []\n" : "\n");
+  for (const JointEdit& e : edits) {
+    YAML::Emitter name;  // quotes a joint name that needs it (mixamorig:Hips, names with spaces)
+    name << e.joint;
+    out << "  - {joint: " << name.c_str();
+    if (e.first_frame != 0 || e.last_frame >= 0)
+      out << ", frames: [" << e.first_frame << ", "
+          << (e.last_frame >= 0 ? e.last_frame : 1'000'000'000) << "]";
+    out << (e.absolute ? ", target: [" : ", offset: [") << e.value[0] << ", " << e.value[1] << ", "
+        << e.value[2] << "]";
+    if (e.weight != 1.0) out << ", weight: " << e.weight;
+    out << "}\n";
+  }
+  return out.str();
+}
+
 std::vector<int> end_effectors(const motion::Skeleton& s) {
   std::vector<int> out;
   for (int j = 0; j < s.size(); ++j) {

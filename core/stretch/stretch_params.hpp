@@ -45,6 +45,8 @@ struct JointEdit {
 // Throws ConfigError (file, line, key) on malformed input.
 std::vector<JointEdit> parse_edits(std::string_view yaml, const std::string& name);
 std::vector<JointEdit> load_edits(const std::filesystem::path& path);
+// An edits file that parse_edits() reads back as `edits` (values to 17 significant digits).
+std::string format_edits(const std::vector<JointEdit>& edits);
 
 struct EffectorParams {
   bool enabled = true;

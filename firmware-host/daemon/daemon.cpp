@@ -247,6 +247,12 @@ int run_daemon(const DaemonOptions& options) {
     h.stop_take = [&](nlohmann::json* out) { return recorder.stop(out); };
     h.takes = [&]() { return recorder.list(); };
     h.skeleton_json = [&]() { return pipeline.skeleton_json(); };
+    h.edits = [&]() { return pipeline.edits_json(); };
+    h.add_edit = [&](const nlohmann::json& body, nlohmann::json* out) {
+      return pipeline.add_edit(body, out);
+    };
+    h.clear_edits = [&]() { pipeline.clear_edits(); };
+    h.edits_yaml = [&]() { return pipeline.edits_yaml(); };
     monitor = std::make_unique<MonitorServer>(mo, std::move(h));
     // The handlers reach the server through `monitor` (declared above, alive until the server
     // has stopped); it is set before start(), so no handler runs before it.

@@ -27,7 +27,9 @@ const std::string& monitor_page_html() {
  <span>frame <span id="frame">–</span></span><span id="rate"></span></header>
 <main><div><div id="views">
  <img id="toon" src="/stream.mjpeg" alt="toon view">
- <canvas id="skel" width="480" height="540"></canvas></div>
+ <div><canvas id="skel" width="480" height="540" title="drag a joint to edit its target"></canvas>
+  <div>joint edits: <span id="edits">0</span> <button id="clearedits">clear</button>
+   <a href="/api/edits.yaml" download="edits.yaml">edits.yaml</a></div></div></div>
  <section><h2>capture → screen</h2><div id="delay">–</div><div id="toondelay">toon: –</div>
   <div class="bar"><span id="bl" style="background:#4f86f7;width:0"></span><span id="bp" style="background:#fc6;width:0"></span><span id="bn" style="background:#7d7;width:0"></span></div>
   <div>blue: filter lookahead L · yellow: pipeline · green: network + browser</div>
@@ -68,6 +70,8 @@ function showDelay(p){
   const L=p.lookahead_ms||0, pipe=Math.max(0,(p.stamps.sent-p.stamps.capture)/1e6-L), net=Math.max(0,total-L-pipe);
   $("delay").textContent=total.toFixed(1)+" ms (lookahead "+L.toFixed(1)+" ms, pipeline "+pipe.toFixed(1)+" ms)";
   const s=Math.max(total,1); $("bl").style.width=(100*L/s)+"%"; $("bp").style.width=(100*pipe/s)+"%"; $("bn").style.width=(100*net/s)+"%";}
+// The skeleton view's projection of the last frame drawn (front view: x right, y up), for picking.
+let view=null, drag=null;
 function draw(){
   const c=$("skel"), g=c.getContext("2d"); g.fillStyle="#0c0e14"; g.fillRect(0,0,c.width,c.height);
   if(skeleton&&pose&&pose.joints){
@@ -75,12 +79,27 @@ function draw(){
     for(const p of J){x0=Math.min(x0,p[0]);x1=Math.max(x1,p[0]);y0=Math.min(y0,p[1]);y1=Math.max(y1,p[1]);}
     const cx=(x0+x1)/2, cy=(y0+y1)/2, sc=0.8*Math.min(c.width,c.height)/Math.max(x1-x0,y1-y0,0.5);
     const X=p=>c.width/2+(p[0]-cx)*sc, Y=p=>c.height/2-(p[1]-cy)*sc;
+    if(!drag)view={X,Y,sc,J};
     g.lineWidth=5; g.lineCap="round"; g.strokeStyle="#4f86f7";
     skeleton.parents.forEach((par,i)=>{ if(par<0||!J[i]||!J[par])return; g.beginPath(); g.moveTo(X(J[par]),Y(J[par])); g.lineTo(X(J[i]),Y(J[i])); g.stroke();});
     g.fillStyle="#ffd166"; for(const p of J){g.beginPath();g.arc(X(p),Y(p),4,0,7);g.fill();}
+    if(drag){g.strokeStyle="#f55";g.lineWidth=2;g.beginPath();g.moveTo(drag.x0,drag.y0);g.lineTo(drag.x,drag.y);g.stroke();
+      g.fillStyle="#f55";g.beginPath();g.arc(drag.x,drag.y,6,0,7);g.fill();}
   }
   requestAnimationFrame(draw);}
 requestAnimationFrame(draw);
+// Joint editing (paper §5): press on the joint nearest the pointer (within 20 px), drag, release:
+// the drag in the view plane becomes that joint's offset, applied to the Laplacian solve live.
+const skel=$("skel"), at=e=>{const r=skel.getBoundingClientRect();return [(e.clientX-r.left)*skel.width/r.width,(e.clientY-r.top)*skel.height/r.height];};
+skel.onpointerdown=e=>{if(!view||!skeleton)return; const [x,y]=at(e); let best=-1,bd=400;
+  view.J.forEach((p,i)=>{const d=(view.X(p)-x)**2+(view.Y(p)-y)**2; if(d<bd){bd=d;best=i;}});
+  if(best<0)return; drag={joint:best,x0:view.X(view.J[best]),y0:view.Y(view.J[best]),x,y}; skel.setPointerCapture(e.pointerId);};
+skel.onpointermove=e=>{if(!drag)return; [drag.x,drag.y]=at(e);};
+skel.onpointerup=async e=>{if(!drag)return; const d=drag; drag=null; [d.x,d.y]=at(e);
+  const off=[(d.x-d.x0)/view.sc,-(d.y-d.y0)/view.sc,0]; if(Math.hypot(off[0],off[1])*view.sc<3)return;
+  await send("POST","/api/edits",{joint:skeleton.names[d.joint],offset:off}); edits();};
+async function edits(){try{const j=await (await fetch("/api/edits")).json(); $("edits").textContent=j.edits.length+": "+j.edits.map(x=>x.joint).join(", ");}catch(e){}}
+$("clearedits").onclick=async()=>{await send("DELETE","/api/edits"); edits();}; edits();
 function row(cells,th){return "<tr>"+cells.map(c=>th?"<th>"+c+"</th>":"<td>"+c+"</td>").join("")+"</tr>";}
 const esc=s=>String(s).replace(/[&<>"]/g,c=>({"&":"&amp;","<":"&lt;",">":"&gt;",'"':"&quot;"}[c]));
 async function status(){

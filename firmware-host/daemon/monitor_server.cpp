@@ -536,6 +536,46 @@ Status MonitorServer::start() {
     json_reply(res, 200, out);
   });
 
+  // Joint edits (paper §5): the operator drags a joint's target in the skeleton view.
+  svr.Get("/api/edits", [&h](const httplib::Request&, httplib::Response& res) {
+    if (!h.edits) return error_reply(res, 503, "edits unavailable");
+    json_reply(res, 200, h.edits());
+  });
+  svr.Get("/api/edits.yaml", [&h](const httplib::Request&, httplib::Response& res) {
+    if (!h.edits_yaml) return error_reply(res, 503, "edits unavailable");
+    res.set_header("Content-Disposition", "attachment; filename=\"edits.yaml\"");
+    res.set_content(h.edits_yaml(), "application/yaml; charset=utf-8");
+  });
+  post("/api/edits",
+       [&h, authorized, json_body, impl](const httplib::Request& req, httplib::Response& res) {
+         if (!authorized(req, res)) return;
+         nlohmann::json body;
+         if (!json_body(req, res, &body, false)) return;
+         if (!h.add_edit) return error_reply(res, 503, "edits unavailable");
+         nlohmann::json out;
+         const Status s = h.add_edit(body, &out);
+         if (!s) {
+           impl->bad_requests.fetch_add(1, std::memory_order_relaxed);
+           return error_reply(res, 422, s.message());
+         }
+         json_reply(res, 201, out);
+       });
+  // A DELETE without a body is routed by the pre-routing handler too (cpp-httplib would wait for
+  // one): registered as a body route.
+  impl->body_routes["DELETE /api/edits"] = [&h, authorized](const httplib::Request& req,
+                                                            httplib::Response& res) {
+    if (!authorized(req, res)) return;
+    if (!h.clear_edits) return error_reply(res, 503, "edits unavailable");
+    h.clear_edits();
+    json_reply(res, 200, h.edits ? h.edits() : nlohmann::json::object());
+  };
+  svr.Delete("/api/edits", [&h, authorized](const httplib::Request& req, httplib::Response& res) {
+    if (!authorized(req, res)) return;
+    if (!h.clear_edits) return error_reply(res, 503, "edits unavailable");
+    h.clear_edits();
+    json_reply(res, 200, h.edits ? h.edits() : nlohmann::json::object());
+  });
+
   GateLimits limits;
   limits.max_connections = opt.max_connections;
   limits.max_connections_per_client = opt.max_connections_per_client;

@@ -67,6 +67,12 @@ struct MonitorHandlers {
   std::function<nlohmann::json()> takes;
   // The first event a new /events client gets (skeleton topology), or "" for none.
   std::function<std::string()> skeleton_json;
+  // Joint edits (paper §5): GET /api/edits, POST /api/edits, DELETE /api/edits, GET
+  // /api/edits.yaml.
+  std::function<nlohmann::json()> edits;
+  std::function<Status(const nlohmann::json&, nlohmann::json* out)> add_edit;
+  std::function<void()> clear_edits;
+  std::function<std::string()> edits_yaml;
 };
 
 struct MonitorCounters {

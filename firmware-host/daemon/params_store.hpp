@@ -8,6 +8,9 @@
 #include <mutex>
 #include <string>
 
+#include <vector>
+
+#include "core/stretch/stretch_params.hpp"
 #include "firmware-host/daemon/config.hpp"
 
 namespace toonstage::host {
@@ -24,9 +27,28 @@ class ParamsStore {
   bool apply(const nlohmann::json& patch, std::string* error);
   void replace(const LiveParams& p);
 
+  // The operator's joint edits (paper §5; `POST /api/edits`), on top of the `stretch.edits`
+  // file's; the stylize stage takes them at the next frame, as the parameters. The caller checks
+  // the joint names (the store does not know the skeleton).
+  std::vector<stretch::JointEdit> live_edits() const {
+    std::lock_guard lock(mutex_);
+    return edits_;
+  }
+  void add_live_edit(stretch::JointEdit e) {
+    std::lock_guard lock(mutex_);
+    edits_.push_back(std::move(e));
+    version_.fetch_add(1, std::memory_order_acq_rel);
+  }
+  void clear_live_edits() {
+    std::lock_guard lock(mutex_);
+    edits_.clear();
+    version_.fetch_add(1, std::memory_order_acq_rel);
+  }
+
  private:
   mutable std::mutex mutex_;
   LiveParams params_;
+  std::vector<stretch::JointEdit> edits_;
   std::atomic<std::uint64_t> version_{0};
 };
 

@@ -206,6 +206,7 @@ struct Pipeline::Impl {
   sim::Performer performer;
   std::unique_ptr<surface::PositionRetarget> retarget;
   bool cage_exaggeration = false;  // surface.exaggeration: cage (the figure from captured joints)
+  std::vector<stretch::JointEdit> file_edits;  // stretch.edits (the operator's: the ParamsStore)
   // render.view: CAMERA — the figure over that camera's image of its instant (null: front view).
   std::unique_ptr<CameraOverlay> overlay;
   PoseJoints joints;  // what the pose messages carry (non-end joints)
@@ -298,6 +299,7 @@ Status Pipeline::start() {
         std::make_unique<PoseSolveStage>(config_, skeletal, impl_->devices->marker_labels());
     if (!config_.stretch.edits.empty())
       edits = stretch::load_edits(config_.resolve(config_.stretch.edits));
+    impl_->file_edits = edits;
     impl_->stylize = std::make_unique<StylizeStage>(impl_->solve->skeleton(), impl_->rate_hz,
                                                     *params_, std::move(edits));
   } catch (const ConfigError& e) {
@@ -1142,6 +1144,79 @@ TakeSetup Pipeline::take_setup() const {
 std::string Pipeline::skeleton_json() const {
   nlohmann::json j{{"names", impl_->joints.names}, {"parents", impl_->joints.parents}};
   return j.dump();
+}
+
+Status Pipeline::add_edit(const nlohmann::json& body, nlohmann::json* out) {
+  auto bad = [](const std::string& what) { return Status{Status::Code::kInvalidArgument, what}; };
+  if (!body.is_object()) return bad("the edit must be a JSON object");
+  for (const auto& [k, v] : body.items()) {
+    if (k != "joint" && k != "offset" && k != "target" && k != "frames" && k != "weight")
+      return bad("unknown key '" + k + "' (joint, offset | target, frames, weight)");
+  }
+  stretch::JointEdit e;
+  e.file = "api";
+  if (!body.contains("joint") || !body["joint"].is_string()) return bad("joint: a joint's name");
+  e.joint = body["joint"].get<std::string>();
+  if (skeleton_.find(e.joint) < 0) return bad("joint: no joint '" + e.joint + "' in the skeleton");
+  const bool offset = body.contains("offset"), target = body.contains("target");
+  if (offset == target) return bad("exactly one of offset or target");
+  const auto& v = body[offset ? "offset" : "target"];
+  if (!v.is_array() || v.size() != 3)
+    return bad(std::string(offset ? "offset" : "target") + ": [x, y, z]");
+  for (int a = 0; a < 3; ++a) {
+    if (!v[static_cast<std::size_t>(a)].is_number() ||
+        !std::isfinite(v[static_cast<std::size_t>(a)].get<double>()))
+      return bad(std::string(offset ? "offset" : "target") + ": three finite numbers");
+    e.value[a] = v[static_cast<std::size_t>(a)].get<double>();
+  }
+  e.absolute = target;
+  if (body.contains("frames")) {
+    const auto& f = body["frames"];
+    if (!f.is_array() || f.size() != 2 || !f[0].is_number_integer() || !f[1].is_number_integer() ||
+        f[0].get<std::int64_t>() < 0 || f[1].get<std::int64_t>() < f[0].get<std::int64_t>() ||
+        f[1].get<std::int64_t>() > 1'000'000'000)
+      return bad("frames: [first, last], integers 0 <= first <= last");
+    e.first_frame = f[0].get<int>();
+    e.last_frame = f[1].get<int>();
+  }
+  if (body.contains("weight")) {
+    if (!body["weight"].is_number() || !(body["weight"].get<double>() > 0.0) ||
+        body["weight"].get<double>() > 1e9)
+      return bad("weight: a number in (0, 1e9]");
+    e.weight = body["weight"].get<double>();
+  }
+  params_->add_live_edit(e);
+  log::get("pipeline")
+      ->info("joint edit: {} {} [{}, {}, {}]", e.joint, e.absolute ? "target" : "offset",
+             e.value[0], e.value[1], e.value[2]);
+  if (out) *out = edits_json();
+  return Status::ok();
+}
+
+void Pipeline::clear_edits() {
+  params_->clear_live_edits();
+  log::get("pipeline")->info("joint edits cleared (the stretch.edits file's stay)");
+}
+
+nlohmann::json Pipeline::edits_json() const {
+  nlohmann::json list = nlohmann::json::array();
+  auto add = [&](const stretch::JointEdit& e, const char* source) {
+    nlohmann::json j{{"joint", e.joint},
+                     {e.absolute ? "target" : "offset", {e.value[0], e.value[1], e.value[2]}},
+                     {"weight", e.weight},
+                     {"source", source}};
+    if (e.first_frame != 0 || e.last_frame >= 0) j["frames"] = {e.first_frame, e.last_frame};
+    list.push_back(std::move(j));
+  };
+  for (const auto& e : impl_->file_edits) add(e, "file");
+  for (const auto& e : params_->live_edits()) add(e, "operator");
+  return {{"edits", std::move(list)}};
+}
+
+std::string Pipeline::edits_yaml() const {
+  std::vector<stretch::JointEdit> all = impl_->file_edits;
+  for (auto& e : params_->live_edits()) all.push_back(std::move(e));
+  return stretch::format_edits(all);
 }
 
 std::uint64_t Pipeline::total_drops() const {

@@ -98,6 +98,15 @@ class Pipeline {
   const PoseJoints& pose_joints() const;
   TakeSetup take_setup() const;
   std::string skeleton_json() const;
+  // The operator's joint edits (paper §5): `body` {"joint", "offset" | "target": [x, y, z] in
+  // the pose stream's units, optional "frames": [first, last], "weight"}; applied from the next
+  // frame. kInvalidArgument naming the field for a bad one.
+  Status add_edit(const nlohmann::json& body, nlohmann::json* out);
+  void clear_edits();
+  // Every edit in effect (the file's, then the operator's): JSON, and as an edits file that
+  // `toonstage stretch --edits` reads.
+  nlohmann::json edits_json() const;
+  std::string edits_yaml() const;
 
   nlohmann::json status() const;
   std::string metrics() const;  // Prometheus text

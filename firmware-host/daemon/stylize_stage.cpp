@@ -17,7 +17,9 @@ void StylizeStage::refresh_params() {
   if (params_.version() == version_) return;  // one atomic load per frame
   version_ = params_.version();
   try {
-    stylizer_.set_params(stretch_params(params_.get(), edits_));
+    std::vector<stretch::JointEdit> edits = edits_;
+    for (auto& e : params_.live_edits()) edits.push_back(std::move(e));
+    stylizer_.set_params(stretch_params(params_.get(), edits));
   } catch (const std::exception& e) {
     ++rejected_;  // the store validated the ranges; keep streaming with the old values
     log::get("pipeline")->error("stylizer parameters refused: {}", e.what());

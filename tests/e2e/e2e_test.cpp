@@ -651,6 +651,111 @@ TEST(E2E, TheDaemonOnACmuClipGivesWhatTheCliWrites) {
   }
 }
 
+// Operator joint editing (paper §5): an edit posted to the API moves that joint in the live
+// Laplacian solve from the next frame, and the edits file the daemon gives back makes
+// `toonstage stretch --edits` write the same poses.
+TEST(E2E, AJointEditAppliesLiveAndItsFileGivesTheCliTheSamePoses) {
+  const auto f = test::shared_data_file("bvh/bvh_test1.bvh");  // 75 frames at 30 Hz, L = 5
+  if (!f) GTEST_SKIP() << test::skip_reason();
+  const motion::MotionClip clip = motion::read_bvh(*f);
+  const Eigen::MatrixX3d rest = motion::rest_positions(clip.skeleton);
+  const double height = (rest.colwise().maxCoeff() - rest.colwise().minCoeff()).maxCoeff();
+  std::vector<int> joints;  // the pose stream's: the non-end joints
+  for (int j = 0; j < clip.skeleton.size(); ++j)
+    if (!clip.skeleton.joint(j).is_end_site) joints.push_back(j);
+  int edited = -1;  // the first end effector: a joint whose children are all end sites
+  for (int j = 0; j < clip.skeleton.size() && edited < 0; ++j) {
+    const auto& jt = clip.skeleton.joint(j);
+    if (jt.is_end_site || jt.children.empty()) continue;
+    bool leaf = true;
+    for (int ch : jt.children) leaf = leaf && clip.skeleton.joint(ch).is_end_site;
+    if (leaf) edited = j;
+  }
+  ASSERT_GE(edited, 0);
+  const std::string name = clip.skeleton.joint(edited).name;
+  const std::size_t k_edited =
+      static_cast<std::size_t>(std::find(joints.begin(), joints.end(), edited) - joints.begin());
+
+  StageOptions o;
+  o.markers = "{backend: bvh-playback, file: \"" + f->string() + "\", loop: true}";
+  o.cameras = false;
+  o.client_buffer_frames = 64;
+  Daemon d(o);
+  ASSERT_TRUE(d.ready()) << d.child().log();
+  ASSERT_TRUE(d.wait_poses(10)) << d.child().log();
+  auto c = d.client();
+  const httplib::Headers auth{{"Authorization", "Bearer " + d.token()}};
+  const std::string edit =
+      R"({"joint": ")" + name + R"(", "offset": [0, )" + std::to_string(0.1 * height) + ", 0]}";
+  auto r = c.Post("/api/edits", edit, "application/json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 401) << "edits need the token";
+  r = c.Post("/api/edits", auth, R"({"joint": "NoSuchJoint", "offset": [0, 1, 0]})",
+             "application/json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 422);
+  EXPECT_NE(r->body.find("NoSuchJoint"), std::string::npos) << r->body;
+  r = c.Post("/api/edits", auth, edit, "application/json");
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 201) << r->body;
+  EXPECT_EQ(d.get_json("/api/edits")["edits"].size(), 1u);
+
+  // A whole loop of the clip after the edit: from the next time the clip starts over (a looping
+  // playback counts on: the clip's frame is the pose's frame modulo the clip's length).
+  const int n = clip.frame_count();
+  std::map<int, nlohmann::json> poses;
+  bool started = false;
+  d.read_events([&](const std::string& kind, nlohmann::json& j) {
+    if (kind != "pose") return true;
+    const int t = static_cast<int>(j["frame"].get<std::int64_t>() % n);
+    if (t == 0) started = true;
+    if (started) poses[t] = std::move(j);
+    return poses.size() < static_cast<std::size_t>(n);
+  });
+  ASSERT_EQ(poses.size(), static_cast<std::size_t>(n)) << d.child().log();
+
+  test::TempDir dir("edits");
+  r = c.Get("/api/edits.yaml");
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 200);
+  std::ofstream(dir.path() / "edits.yaml") << r->body;
+  auto stretch_cli = [&](const std::vector<std::string>& extra, const fs::path& out) {
+    std::vector<std::string> argv{TOONSTAGE_BIN, "stretch", f->string(), "-o", out.string()};
+    argv.insert(argv.end(), extra.begin(), extra.end());
+    Child cli(argv, dir.path() / (out.stem().string() + ".log"));
+    const auto rc = cli.wait(120s);
+    EXPECT_TRUE(rc.has_value() && *rc == 0) << cli.log();
+    return motion::read_bvh(out);
+  };
+  const auto with =
+      stretch_cli({"--edits", (dir.path() / "edits.yaml").string()}, dir.path() / "with.bvh");
+  const auto without = stretch_cli({}, dir.path() / "without.bvh");
+  // Away from the loop's seam (the CLI's reflected ends, the daemon's continuing window).
+  double worst = 0.0, lift = 0.0;
+  int compared = 0;
+  for (int t = 10; t < clip.frame_count() - 10; ++t) {
+    if (!poses.count(t)) continue;
+    ++compared;
+    const Eigen::MatrixX3d p = motion::joint_positions(with.skeleton, with.frame(t));
+    const Eigen::MatrixX3d q = motion::joint_positions(without.skeleton, without.frame(t));
+    const auto& got = poses.at(t)["joints"];
+    for (std::size_t k = 0; k < joints.size(); ++k)
+      for (int a = 0; a < 3; ++a)
+        worst = std::max(worst, std::abs(got[k][a].get<double>() - p(joints[k], a)));
+    lift += got[k_edited][1].get<double>() - q(edited, 1);
+  }
+  ASSERT_GT(compared, 40);
+  EXPECT_LE(worst, 1e-4 * height) << "the daemon's edited poses against the CLI's with its file";
+  // The edit is a soft target in the solve (weight 1 beside the bones): it moves the joint up by a
+  // good part of the 10 % of the height it asks for.
+  EXPECT_GT(lift / compared, 0.03 * height) << name;
+
+  r = c.Delete("/api/edits", auth);
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+  EXPECT_EQ(d.get_json("/api/edits")["edits"].size(), 0u);
+}
+
 // The systemd watchdog is fed from the stage threads' own turns: a playback that ended (no input)
 // keeps the daemon alive and says it waits for markers. A listener on NOTIFY_SOCKET, as systemd.
 TEST(E2E, TheWatchdogIsFedWhenInputStops) {

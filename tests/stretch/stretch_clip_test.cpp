@@ -219,3 +219,33 @@ TEST(StretchMarkers, VirtualMarkerFileSolvesAndStretches) {
     EXPECT_NE(std::string(e.what()).find("missing: "), std::string::npos) << e.what();
   }
 }
+
+namespace {
+
+TEST(EditsFile, FormatReadsBackAsTheSameEdits) {
+  std::vector<toonstage::stretch::JointEdit> in(3);
+  in[0].joint = "LeftHand";
+  in[0].value = {0.1, 1.0 / 3.0, -2.5e-7};
+  in[1].joint = "mixamorig:Head";  // a name that needs quoting
+  in[1].first_frame = 12;
+  in[1].last_frame = 40;
+  in[1].absolute = true;
+  in[1].value = {1, 2, 3};
+  in[1].weight = 4.5;
+  in[2].joint = "RightFoot";
+  in[2].first_frame = 7;  // to the end
+  const auto out = toonstage::stretch::parse_edits(toonstage::stretch::format_edits(in), "t");
+  ASSERT_EQ(out.size(), in.size());
+  for (std::size_t i = 0; i < in.size(); ++i) {
+    EXPECT_EQ(out[i].joint, in[i].joint);
+    EXPECT_EQ(out[i].first_frame, in[i].first_frame);
+    EXPECT_EQ(out[i].last_frame < 0 ? 1'000'000'000 : out[i].last_frame,
+              in[i].last_frame < 0 ? 1'000'000'000 : in[i].last_frame);
+    EXPECT_EQ(out[i].absolute, in[i].absolute);
+    EXPECT_EQ(out[i].value, in[i].value);  // exactly: 17 significant digits
+    EXPECT_EQ(out[i].weight, in[i].weight);
+  }
+  EXPECT_TRUE(toonstage::stretch::parse_edits(toonstage::stretch::format_edits({}), "t").empty());
+}
+
+}  // namespace
