@@ -2,6 +2,7 @@
 
 #include "core/common/log.hpp"
 #include "core/surface/cage.hpp"
+#include "core/surface/grid_multigrid.hpp"
 
 #include <Eigen/CholmodSupport>
 #include <Eigen/SparseCore>
@@ -13,6 +14,8 @@
 #include <cstdint>
 #include <cstdio>
 #include <fstream>
+#include <memory>
+#include <optional>
 #include <stdexcept>
 #include <unordered_map>
 #include <vector>
@@ -105,6 +108,9 @@ void check_options(const HarmonicOptions& o) {
     throw std::invalid_argument("harmonic coordinates: padding must be in [1, 8]");
   }
   if (o.block < 1) throw std::invalid_argument("harmonic coordinates: block must be >= 1");
+  if (!(o.tolerance > 0 && o.tolerance < 1e-2)) {
+    throw std::invalid_argument("harmonic coordinates: tolerance must be in (0, 0.01)");
+  }
 }
 
 }  // namespace
@@ -235,23 +241,38 @@ Eigen::MatrixXd harmonic_coordinates(const TriMesh& cage, const Eigen::MatrixXd&
   const Eigen::SparseMatrix<double> rhs_all = Bc * D;  // #unknowns by #cage, sparse
   rep.assemble_seconds = seconds_since(t0);
 
+  // Direct for small interiors (one factor, cheap back-substitutions), multigrid above: the
+  // Cholesky fill of a 3D grid grows like n^2 (docs/performance.md has the crossover).
+  const bool multigrid =
+      options.solver == HarmonicSolver::kMultigrid ||
+      (options.solver == HarmonicSolver::kAuto && unknowns > options.direct_max_unknowns);
+  rep.solver = multigrid ? "multigrid" : "direct";
   t0 = Clock::now();
-  Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>, Eigen::Lower> solver;
-  solver.compute(L);
-  if (solver.info() != Eigen::Success) {
-    throw std::runtime_error("harmonic coordinates: CHOLMOD factorisation failed");
+  std::optional<Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>, Eigen::Lower>> direct;
+  std::unique_ptr<GridMultigrid> mg;
+  if (multigrid) {
+    MultigridOptions mo;
+    mo.tolerance = options.tolerance;
+    mo.threads = options.threads;
+    mg = std::make_unique<GridMultigrid>(rep.grid, inside, mo);
+    rep.levels = static_cast<int>(mg->stats().level_unknowns.size());
+  } else {
+    direct.emplace();
+    direct->compute(L);
+    if (direct->info() != Eigen::Success) {
+      throw std::runtime_error("harmonic coordinates: CHOLMOD factorisation failed");
+    }
   }
+  L = {};
   rep.factor_seconds = seconds_since(t0);
 
   // Solve in blocks of right-hand sides, interpolating each block straight into the output so
   // the full grid solution (#unknowns by #cage) is never held at once.
   t0 = Clock::now();
   Eigen::MatrixXd W = Eigen::MatrixXd::Zero(points.rows(), m);
-  const Eigen::MatrixXd Dd = Eigen::MatrixXd(D);
-  for (int c0 = 0; c0 < m; c0 += options.block) {
-    const int nc = std::min(options.block, m - c0);
-    const Eigen::MatrixXd B = Eigen::MatrixXd(rhs_all.middleCols(c0, nc));
-    const Eigen::MatrixXd X = solver.solve(B);
+  const Eigen::SparseMatrix<double, Eigen::RowMajor> Dr = D;
+  auto interpolate = [&](int c0, const Eigen::MatrixXd& X) {
+    const auto nc = static_cast<int>(X.cols());
     for (Eigen::Index r = 0; r < points.rows(); ++r) {
       const auto& c = cell[static_cast<std::size_t>(r)];
       const Eigen::Vector3d q = (points.row(r).transpose() - g.origin) / g.h -
@@ -263,20 +284,48 @@ Eigen::MatrixXd harmonic_coordinates(const TriMesh& cage, const Eigen::MatrixXd&
         if (wt == 0) continue;
         const std::int64_t idx =
             index[static_cast<std::size_t>(g.id(c[0] + di, c[1] + dj, c[2] + dk))];
-        if (idx >= 0)
+        if (idx >= 0) {
           W.row(r).segment(c0, nc) += wt * X.row(idx);
-        else
-          W.row(r).segment(c0, nc) += wt * Dd.row(-2 - idx).segment(c0, nc);
+        } else {
+          for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(Dr, -2 - idx); it;
+               ++it) {
+            if (it.col() >= c0 && it.col() < c0 + nc) W(r, it.col()) += wt * it.value();
+          }
+        }
       }
     }
+  };
+  if (mg) {
+    mg->solve(rhs_all, [&](Eigen::Index c0, const Eigen::MatrixXd& X) {
+      interpolate(static_cast<int>(c0), X);
+    });
+  } else {
+    for (int c0 = 0; c0 < m; c0 += options.block) {
+      const int nc = std::min(options.block, m - c0);
+      interpolate(c0, direct->solve(Eigen::MatrixXd(rhs_all.middleCols(c0, nc))));
+    }
+  }
+  if (mg) {
+    rep.iterations = mg->stats().iterations;
+    rep.residual = mg->stats().residual;
+    // The exact discrete solution is >= 0 (maximum principle); the iteration error leaves
+    // weights of about tolerance size on either side of 0 far from a handle, and those are
+    // clamped. No renormalisation: the partition-of-unity error stays the solver's own.
+    W = W.cwiseMax(0.0);
   }
   rep.solve_seconds = seconds_since(t0);
   rep.total_seconds = seconds_since(t_start);
   log::get("surface")->info(
       "harmonic coordinates: grid {}x{}x{} (h={:.4g}), {} unknowns, {} boundary points, {} "
-      "handles: classify {:.3f}s, assemble {:.3f}s, factor {:.3f}s, solve {:.3f}s",
-      g.nx, g.ny, g.nz, g.h, unknowns, nd, m, rep.classify_seconds, rep.assemble_seconds,
-      rep.factor_seconds, rep.solve_seconds);
+      "handles, {} solver: classify {:.3f}s, assemble {:.3f}s, factor/setup {:.3f}s, solve "
+      "{:.3f}s",
+      g.nx, g.ny, g.nz, g.h, unknowns, nd, m, rep.solver, rep.classify_seconds,
+      rep.assemble_seconds, rep.factor_seconds, rep.solve_seconds);
+  if (mg) {
+    log::get("surface")->info(
+        "harmonic coordinates: multigrid {} levels, {} iterations, residual {:.2g}", rep.levels,
+        rep.iterations, rep.residual);
+  }
   if (report) *report = rep;
   return W;
 }

@@ -7,8 +7,10 @@
 //  - grid points outside but next to an inside point (26-neighbourhood), or at a corner of a cell
 //    holding an evaluated point, are Dirichlet points whose value is the hat functions at their
 //    closest point on the cage (barycentric coordinates on the closest face);
-//  - the 7-point Laplacian over the unknowns is factorised once (CHOLMOD supernodal Cholesky,
-//    fill-reducing ordering) and all #cage right-hand sides are solved against that factor;
+//  - the 7-point Laplacian over the unknowns is solved for all #cage right-hand sides either by
+//    a direct factorisation (CHOLMOD supernodal Cholesky, fill-reducing ordering), for small
+//    interiors, or by multigrid-preconditioned CG (grid_multigrid.hpp), whose cost grows
+//    linearly with the interior where the factor's fill grows like its square;
 //  - weights at the points are the trilinear interpolation of the grid values.
 // Properties: partition of unity to solver precision, non-negativity (discrete maximum principle),
 // linear precision and boundary interpolation up to the grid error, which is first order in the
@@ -23,10 +25,22 @@
 
 namespace toonstage::surface {
 
+enum class HarmonicSolver {
+  kAuto,       // direct up to direct_max_unknowns interior points, multigrid above
+  kDirect,     // CHOLMOD: exact, but time and memory grow like the square of the interior
+  kMultigrid,  // CG with a multigrid V-cycle: linear in the interior, to `tolerance`
+};
+
 struct HarmonicOptions {
   int resolution = 64;  // grid cells along the cage's longest axis; range [8, 256]
   int padding = 2;      // extra cells around the cage's bounds; range [1, 8]
-  int block = 32;       // right-hand sides solved together (memory vs BLAS-3 speed)
+  int block = 32;       // direct: right-hand sides solved together (memory vs BLAS-3 speed)
+  HarmonicSolver solver = HarmonicSolver::kAuto;
+  // kAuto's crossover, measured in docs/performance.md (the two solvers break even near 25k
+  // unknowns on a full box, and the direct factor's memory passes 500 MB near 120k).
+  int direct_max_unknowns = 30000;
+  double tolerance = 1e-8;  // multigrid: relative residual per handle
+  int threads = 0;          // multigrid: threads over blocks of handles (0: all hardware threads)
 };
 
 struct HarmonicReport {
@@ -35,8 +49,12 @@ struct HarmonicReport {
   int unknowns = 0;                                // interior grid points
   int dirichlet = 0;                               // boundary grid points
   double classify_seconds = 0, assemble_seconds = 0, factor_seconds = 0, solve_seconds = 0;
-  double total_seconds = 0;
+  double total_seconds = 0;  // factor_seconds: the multigrid's setup for that solver
   bool from_cache = false;
+  const char* solver = "";  // "direct" or "multigrid"
+  int levels = 0;           // multigrid: grids in the hierarchy
+  int iterations = 0;       // multigrid: CG iterations of the slowest block of handles
+  double residual = 0;      // multigrid: largest relative residual reached
 };
 
 // #points by #cage vertices. The cage must be closed and enclose the points. Throws

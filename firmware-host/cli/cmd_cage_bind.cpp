@@ -25,8 +25,8 @@ namespace su = toonstage::surface;
 namespace {
 
 struct Options {
-  std::string mesh, cage, group, coords = "hc", cache, write_cage;
-  int resolution = 64, keep = 16, vertices = 6000;
+  std::string mesh, cage, group, coords = "hc", cache, write_cage, solver = "auto";
+  int resolution = 64, keep = 16, vertices = 6000, threads = 0;
   double margin = 0.0;
 };
 
@@ -86,6 +86,10 @@ int run(const Options& o) {
   } else {
     su::HarmonicOptions ho;
     ho.resolution = o.resolution;
+    ho.solver = o.solver == "direct"      ? su::HarmonicSolver::kDirect
+                : o.solver == "multigrid" ? su::HarmonicSolver::kMultigrid
+                                          : su::HarmonicSolver::kAuto;
+    ho.threads = o.threads;
     su::HarmonicReport hr;
     W = o.cache.empty() ? su::harmonic_coordinates(cage, mesh.V, ho, &hr)
                         : su::harmonic_coordinates_cached(cage, mesh.V, o.cache, ho, &hr);
@@ -94,10 +98,17 @@ int run(const Options& o) {
     } else {
       std::printf("hc      grid %dx%dx%d (spacing %.4g), %d unknowns, %d boundary points\n",
                   hr.grid.x(), hr.grid.y(), hr.grid.z(), hr.spacing, hr.unknowns, hr.dirichlet);
+      std::printf("        %s solver", hr.solver);
+      if (std::string(hr.solver) == "multigrid") {
+        std::printf(": %d levels, %d iterations, residual %.2g", hr.levels, hr.iterations,
+                    hr.residual);
+      }
+      std::printf("\n");
       std::printf(
-          "        classify %.3f s, assemble %.3f s, factor %.3f s, solve %.3f s, total %.3f s\n",
-          hr.classify_seconds, hr.assemble_seconds, hr.factor_seconds, hr.solve_seconds,
-          hr.total_seconds);
+          "        classify %.3f s, assemble %.3f s, %s %.3f s, solve %.3f s, total %.3f s\n",
+          hr.classify_seconds, hr.assemble_seconds,
+          std::string(hr.solver) == "multigrid" ? "setup" : "factor", hr.factor_seconds,
+          hr.solve_seconds, hr.total_seconds);
     }
   }
   print_errors("full weights", su::coordinate_errors(W, cage, mesh.V));
@@ -119,6 +130,13 @@ toonstage::cli::CommandRegistrar reg(
           ->check(CLI::IsMember({"hc", "mvc"}));
       sub.add_option("--resolution", o->resolution, "HC grid cells along the longest axis")
           ->check(CLI::Range(8, 256));
+      sub.add_option("--solver", o->solver,
+                     "HC solver: auto (direct for small interiors, multigrid above), direct "
+                     "(CHOLMOD) or multigrid")
+          ->check(CLI::IsMember({"auto", "direct", "multigrid"}));
+      sub.add_option("--threads", o->threads,
+                     "HC multigrid: threads over blocks of handles (0: all hardware threads)")
+          ->check(CLI::Range(0, 64));
       sub.add_option("--cache", o->cache, "HC cache folder (hc-<hash>.bin)");
       sub.add_option("--keep", o->keep, "weights kept per vertex for the sparse W")
           ->check(CLI::Range(1, 1000));
