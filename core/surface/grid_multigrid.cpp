@@ -9,7 +9,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
-#include <cstdlib>
 #include <exception>
 #include <mutex>
 #include <thread>
@@ -374,8 +373,6 @@ GridMultigrid::GridMultigrid(const Eigen::Vector3i& dims, const std::vector<char
     throw std::invalid_argument("multigrid: the mask does not match the grid");
   }
   impl_->options = options;
-  if (const char* e = std::getenv("TS_MG_NU")) impl_->options.smoothing = std::atoi(e);
-  if (const char* e = std::getenv("TS_MG_COARSEST")) impl_->options.coarsest = std::atoi(e);
   auto& levels = impl_->levels;
   levels.push_back(make_level(dims.x(), dims.y(), dims.z(), inside));
   if (levels[0].n == 0) throw std::invalid_argument("multigrid: no unknown");

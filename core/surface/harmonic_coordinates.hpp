@@ -36,9 +36,11 @@ struct HarmonicOptions {
   int padding = 2;      // extra cells around the cage's bounds; range [1, 8]
   int block = 32;       // direct: right-hand sides solved together (memory vs BLAS-3 speed)
   HarmonicSolver solver = HarmonicSolver::kAuto;
-  // kAuto's crossover, measured in docs/performance.md (the two solvers break even near 25k
-  // unknowns on a full box, and the direct factor's memory passes 500 MB near 120k).
-  int direct_max_unknowns = 30000;
+  // kAuto's crossover. Up to the multigrid's coarsest level (4000) the multigrid would itself
+  // be one direct solve, and CHOLMOD's is exact in about as little time; above it the multigrid
+  // is faster on every cage measured (docs/performance.md): 2.6x at 10k unknowns (humanoid cage,
+  // 64 cells), 35x at 262k (box, 64 cells).
+  int direct_max_unknowns = 4000;
   double tolerance = 1e-8;  // multigrid: relative residual per handle
   int threads = 0;          // multigrid: threads over blocks of handles (0: all hardware threads)
 };

@@ -130,7 +130,7 @@ struct SurfaceConfig {
     bool loop = true;
     double metres_per_unit = 1.0;
   } source;
-  int cage_resolution = 24;  // grid cells along the longest axis for harmonic coordinates
+  int cage_resolution = 64;  // grid cells along the longest axis for harmonic coordinates
 };
 
 struct RenderConfig {

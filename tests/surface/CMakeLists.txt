@@ -37,3 +37,12 @@ if(TARGET toonstage)
                    "${PROJECT_SOURCE_DIR}" "${CMAKE_CURRENT_BINARY_DIR}/cli-smoke")
   set_tests_properties(surface.cli_smoke PROPERTIES LABELS "data" SKIP_RETURN_CODE 77 TIMEOUT 120)
 endif()
+toonstage_test(toonstage_grid_multigrid_tests
+  SOURCES grid_multigrid_test.cpp
+  DEPS toonstage_core_surface
+  LABELS unit)
+# The daemon's default cage resolution (its config) keeps the legs apart.
+toonstage_test(toonstage_leg_separation_tests
+  SOURCES leg_separation_test.cpp
+  DEPS toonstage_host toonstage_core_surface toonstage_sim_performer
+  LABELS unit)

@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <random>
 
 using namespace toonstage;
 
@@ -57,13 +58,24 @@ TEST(MeanValueCoordinates, InterpolateOnTheCage) {
   EXPECT_NEAR(W(1, s.cage.F(3, 2)), 0.5, 1e-6);
 }
 
-TEST(HarmonicCoordinates, PropertiesOnThePerformer) {
+// Every property check runs on both solvers.
+class HarmonicSolvers : public ::testing::TestWithParam<surface::HarmonicSolver> {
+ protected:
+  surface::HarmonicOptions options(int resolution) const {
+    surface::HarmonicOptions o;
+    o.resolution = resolution;
+    o.solver = GetParam();
+    return o;
+  }
+};
+
+TEST_P(HarmonicSolvers, PropertiesOnThePerformer) {
   const auto& s = scene();
-  surface::HarmonicOptions o;
-  o.resolution = 40;
   surface::HarmonicReport rep;
-  const Eigen::MatrixXd W = surface::harmonic_coordinates(s.cage, s.performer.mesh.V, o, &rep);
+  const Eigen::MatrixXd W =
+      surface::harmonic_coordinates(s.cage, s.performer.mesh.V, options(40), &rep);
   ASSERT_GT(rep.unknowns, 1000);
+  EXPECT_STREQ(rep.solver, GetParam() == surface::HarmonicSolver::kDirect ? "direct" : "multigrid");
   const auto e = surface::coordinate_errors(W, s.cage, s.performer.mesh.V);
   EXPECT_LT(e.partition_of_unity, 1e-6);
   EXPECT_GE(e.min_weight, -1e-12) << "harmonic coordinates are non-negative";
@@ -76,10 +88,29 @@ TEST(HarmonicCoordinates, PropertiesOnThePerformer) {
   EXPECT_LE(er.mean_nonzeros, 12.0);
 }
 
-TEST(HarmonicCoordinates, InterpolateOnTheCageBoundary) {
+// A box cage around a filled cube: the interior is most of the grid (the multigrid's case).
+TEST_P(HarmonicSolvers, PropertiesOnABoxCage) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  Eigen::MatrixXd P(500, 3);
+  for (Eigen::Index i = 0; i < P.rows(); ++i) P.row(i) << u(rng), u(rng), u(rng);
+  const auto cage = surface::make_box_cage(P, 0.02, {3, 3, 2});
+  surface::HarmonicReport rep;
+  const Eigen::MatrixXd W = surface::harmonic_coordinates(cage, P, options(24), &rep);
+  ASSERT_GT(rep.unknowns, 10000);
+  const auto e = surface::coordinate_errors(W, cage, P);
+  EXPECT_LT(e.partition_of_unity, 1e-6);
+  EXPECT_GE(e.min_weight, -1e-12);
+  EXPECT_LT(e.linear_precision, 1.0 * rep.spacing) << "spacing " << rep.spacing;
+  if (GetParam() == surface::HarmonicSolver::kMultigrid) {
+    EXPECT_GT(rep.levels, 1);
+    EXPECT_LE(rep.residual, 1e-8);
+    EXPECT_LT(rep.iterations, 30);
+  }
+}
+
+TEST_P(HarmonicSolvers, InterpolateOnTheCageBoundary) {
   const auto& s = scene();
-  surface::HarmonicOptions o;
-  o.resolution = 48;
   // Points on cage faces (slightly inside): the weights approach the face's barycentrics.
   Eigen::MatrixXd P(4, 3);
   std::vector<Eigen::Vector3d> bary = {
@@ -91,7 +122,7 @@ TEST(HarmonicCoordinates, InterpolateOnTheCageBoundary) {
     for (int k = 0; k < 3; ++k) P.row(r) += bary[r][k] * s.cage.V.row(s.cage.F(f, k));
   }
   surface::HarmonicReport rep;
-  const Eigen::MatrixXd W = surface::harmonic_coordinates(s.cage, P, o, &rep);
+  const Eigen::MatrixXd W = surface::harmonic_coordinates(s.cage, P, options(48), &rep);
   for (int r = 0; r < 4; ++r) {
     for (int k = 0; k < 3; ++k) {
       EXPECT_NEAR(W(r, s.cage.F(faces[r], k)), bary[r][k], 0.2) << "point " << r;
@@ -101,6 +132,40 @@ TEST(HarmonicCoordinates, InterpolateOnTheCageBoundary) {
     for (int k = 0; k < 3; ++k) own += W(r, s.cage.F(faces[r], k));
     EXPECT_GT(own, 0.7) << "point " << r;
   }
+}
+
+INSTANTIATE_TEST_SUITE_P(DirectAndMultigrid, HarmonicSolvers,
+                         ::testing::Values(surface::HarmonicSolver::kDirect,
+                                           surface::HarmonicSolver::kMultigrid),
+                         [](const auto& info) {
+                           return info.param == surface::HarmonicSolver::kDirect ? "Direct"
+                                                                                 : "Multigrid";
+                         });
+
+TEST(HarmonicCoordinates, BothSolversAgreeOnASmallCage) {
+  const auto& s = scene();
+  surface::HarmonicOptions o;
+  o.resolution = 32;
+  o.solver = surface::HarmonicSolver::kDirect;
+  surface::HarmonicReport rd, rm;
+  const Eigen::MatrixXd Wd = surface::harmonic_coordinates(s.cage, s.performer.mesh.V, o, &rd);
+  o.solver = surface::HarmonicSolver::kMultigrid;
+  const Eigen::MatrixXd Wm = surface::harmonic_coordinates(s.cage, s.performer.mesh.V, o, &rm);
+  EXPECT_EQ(rd.unknowns, rm.unknowns);
+  EXPECT_LT((Wd - Wm).cwiseAbs().maxCoeff(), 1e-6);
+}
+
+TEST(HarmonicCoordinates, AutoSolverSwitchesAtTheThreshold) {
+  const auto& s = scene();
+  surface::HarmonicOptions o;
+  o.resolution = 32;
+  surface::HarmonicReport rep;
+  o.direct_max_unknowns = 1 << 30;
+  surface::harmonic_coordinates(s.cage, s.performer.mesh.V.topRows(10), o, &rep);
+  EXPECT_STREQ(rep.solver, "direct");
+  o.direct_max_unknowns = rep.unknowns - 1;
+  surface::harmonic_coordinates(s.cage, s.performer.mesh.V.topRows(10), o, &rep);
+  EXPECT_STREQ(rep.solver, "multigrid");
 }
 
 TEST(HarmonicCoordinates, CacheRoundTripsAndIgnoresCorruptFiles) {

@@ -1,0 +1,121 @@
+// The daemon's cage filter at its default resolution (surface.cage_resolution): the template is
+// bound to the fitted humanoid cage as firmware-host/daemon/pipeline.cpp does it (2% margin,
+// harmonic coordinates, 16 weights kept per vertex), and the handles of one leg must not move
+// the other leg. At a coarse grid (24 cells: ~7.5 cm, less than the gap between the legs) both
+// legs share grid values, and a kick of one leg drags the other.
+#include "core/motion/skeleton.hpp"
+#include "core/surface/cage.hpp"
+#include "core/surface/cage_weights.hpp"
+#include "core/surface/harmonic_coordinates.hpp"
+#include "firmware-host/daemon/config.hpp"
+#include "sim/performer/performer.hpp"
+
+#include <gtest/gtest.h>
+
+#include <vector>
+
+using namespace toonstage;
+
+namespace {
+
+struct Bound {
+  sim::Performer performer;
+  surface::TriMesh cage;
+};
+
+const Bound& daemon_template() {
+  static const Bound b = [] {
+    const host::DaemonConfig config;
+    Bound r;
+    r.performer =
+        sim::make_performer(sim::performer_options_for_subdivisions(config.performer.subdivisions));
+    const auto box = surface::bounds(r.performer.mesh.V);
+    surface::HumanoidCageOptions co;
+    co.margin = 0.02 * (box.row(1) - box.row(0)).maxCoeff();
+    r.cage = surface::make_humanoid_cage(r.performer.mesh, r.performer.skeleton, co);
+    return r;
+  }();
+  return b;
+}
+
+// The largest displacement of a vertex of one leg when every handle of the other leg moves by
+// 1 (model units), through the daemon's reduced weights: max_i sum_{j in leg} w_ij.
+struct Crosstalk {
+  double left_to_right = 0, right_to_left = 0;
+};
+
+Crosstalk crosstalk(int resolution) {
+  const auto& b = daemon_template();
+  const auto& perf = b.performer;
+  surface::HarmonicOptions ho;
+  ho.resolution = resolution;
+  const Eigen::MatrixXd W = surface::harmonic_coordinates(b.cage, perf.mesh.V, ho);
+  const surface::CageWeights R = surface::reduce_weights(W, 16);
+  // A leg's handles: its rings from the thigh down (the crotch ring above them is the pelvis',
+  // shared by both legs); a leg's vertices: those below the crotch (the lowest pelvis vertex),
+  // where the legs are apart. Sides by x (the performer's left is +x).
+  const Eigen::MatrixX3d J = motion::rest_positions(perf.skeleton);
+  const double hip = J(perf.skeleton.find("LeftUpLeg"), 1);
+  const double knee = J(perf.skeleton.find("LeftLeg"), 1);
+  const double below_handles = hip - 0.25 * (hip - knee);
+  double crotch = 1e9;
+  for (Eigen::Index i = 0; i < perf.mesh.V.rows(); ++i) {
+    if (perf.vertex_part[static_cast<std::size_t>(i)] == sim::BodyPart::kPelvis)
+      crotch = std::min(crotch, perf.mesh.V(i, 1));
+  }
+  const double centre = J(perf.skeleton.find("Hips"), 0);
+  std::vector<char> left_handle(static_cast<std::size_t>(b.cage.vertex_count()), 0),
+      right_handle(left_handle);
+  int nl = 0, nr = 0;
+  for (int j = 0; j < b.cage.vertex_count(); ++j) {
+    if (b.cage.V(j, 1) >= below_handles) continue;
+    const bool left = b.cage.V(j, 0) > centre;
+    (left ? left_handle : right_handle)[static_cast<std::size_t>(j)] = 1;
+    ++(left ? nl : nr);
+  }
+  EXPECT_GT(nl, 8);
+  EXPECT_GT(nr, 8);
+  Crosstalk c;
+  int vl = 0, vr = 0;
+  for (int i = 0; i < R.outerSize(); ++i) {
+    const auto part = perf.vertex_part[static_cast<std::size_t>(i)];
+    const bool left = part == sim::BodyPart::kLeftLeg || part == sim::BodyPart::kLeftFoot;
+    const bool right = part == sim::BodyPart::kRightLeg || part == sim::BodyPart::kRightFoot;
+    if ((!left && !right) || perf.mesh.V(i, 1) >= crotch) continue;
+    ++(left ? vl : vr);
+    double s = 0;
+    for (surface::CageWeights::InnerIterator it(R, i); it; ++it) {
+      if ((left ? right_handle : left_handle)[static_cast<std::size_t>(it.col())]) s += it.value();
+    }
+    double& worst = left ? c.right_to_left : c.left_to_right;
+    if (std::abs(s) > worst && std::getenv("LEG_DEBUG")) {
+      std::printf("v %d (%.3f %.3f %.3f) left %d s %.3f:", i, perf.mesh.V(i, 0), perf.mesh.V(i, 1), perf.mesh.V(i, 2), left, s);
+      for (surface::CageWeights::InnerIterator it(R, i); it; ++it)
+        std::printf(" [%d (%.3f %.3f %.3f) %.3f]", int(it.col()), b.cage.V(it.col(), 0), b.cage.V(it.col(), 1), b.cage.V(it.col(), 2), it.value());
+      std::printf("\n");
+    }
+    worst = std::max(worst, std::abs(s));
+  }
+  EXPECT_GT(vl, 100);
+  EXPECT_GT(vr, 100);
+  return c;
+}
+
+}  // namespace
+
+TEST(LegSeparation, OneLegsHandlesDoNotMoveTheOtherLegAtTheDefaultResolution) {
+  const int resolution = host::DaemonConfig{}.surface.cage_resolution;
+  const Crosstalk c = crosstalk(resolution);
+  // A 10 cm kick of one leg's handles moves the other leg by less than 0.1 mm.
+  EXPECT_LT(c.left_to_right, 1e-3) << "at " << resolution << " cells";
+  EXPECT_LT(c.right_to_left, 1e-3) << "at " << resolution << " cells";
+  // The old default did not separate them: the check can fail.
+  const Crosstalk old = crosstalk(24);
+  for (int r : {32, 40, 48, 56, 64, 80, 96}) {
+    const Crosstalk x = crosstalk(r);
+    std::printf("  %d: %.3g %.3g\n", r, x.left_to_right, x.right_to_left);
+  }
+  EXPECT_GT(std::max(old.left_to_right, old.right_to_left), 1e-2);
+  std::printf("leg crosstalk: %d cells %.3g / %.3g, 24 cells %.3g / %.3g\n", resolution,
+              c.left_to_right, c.right_to_left, old.left_to_right, old.right_to_left);
+}
