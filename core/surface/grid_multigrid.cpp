@@ -34,7 +34,8 @@ struct Level {
   std::vector<double> tweight;
 };
 
-Level make_level(std::int64_t nx, std::int64_t ny, std::int64_t nz, const std::vector<char>& mask) {
+Level make_level(std::int64_t nx, std::int64_t ny, std::int64_t nz, const std::vector<char>& mask,
+                 const std::vector<std::uint8_t>* cut = nullptr) {
   Level L;
   L.nx = nx;
   L.ny = ny;
@@ -62,7 +63,8 @@ Level make_level(std::int64_t nx, std::int64_t ny, std::int64_t nz, const std::v
     for (int d = 0; d < 6; ++d) {
       const auto [a, b, c] = q[d];
       std::int32_t v = -1;
-      if (a >= 0 && b >= 0 && c >= 0 && a < nx && b < ny && c < nz)
+      const bool open = !cut || ((*cut)[static_cast<std::size_t>(id)] & (1u << d)) == 0;
+      if (open && a >= 0 && b >= 0 && c >= 0 && a < nx && b < ny && c < nz)
         v = L.lattice[static_cast<std::size_t>(a + nx * (b + ny * c))];
       L.nb[static_cast<std::size_t>(p)][static_cast<std::size_t>(d)] = v >= 0 ? v : L.n;
     }
@@ -362,19 +364,20 @@ struct GridMultigrid::Impl {
 };
 
 GridMultigrid::GridMultigrid(const Eigen::Vector3i& dims, const std::vector<char>& inside,
-                             const MultigridOptions& options)
+                             const MultigridOptions& options, const std::vector<std::uint8_t>& cut)
     : impl_(std::make_unique<Impl>()) {
   const auto t0 = Clock::now();
   if (options.tolerance <= 0 || options.max_iterations < 1 || options.smoothing < 1 ||
       options.coarsest < 1 || options.block < 1) {
     throw std::invalid_argument("multigrid: bad options");
   }
-  if (dims.minCoeff() < 3 || static_cast<std::size_t>(dims.prod()) != inside.size()) {
+  if (dims.minCoeff() < 3 || static_cast<std::size_t>(dims.prod()) != inside.size() ||
+      (!cut.empty() && cut.size() != inside.size())) {
     throw std::invalid_argument("multigrid: the mask does not match the grid");
   }
   impl_->options = options;
   auto& levels = impl_->levels;
-  levels.push_back(make_level(dims.x(), dims.y(), dims.z(), inside));
+  levels.push_back(make_level(dims.x(), dims.y(), dims.z(), inside, cut.empty() ? nullptr : &cut));
   if (levels[0].n == 0) throw std::invalid_argument("multigrid: no unknown");
   for (std::int64_t k = 0; k < dims.z(); ++k) {
     for (std::int64_t j = 0; j < dims.y(); ++j) {

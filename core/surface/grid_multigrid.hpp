@@ -25,6 +25,7 @@
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
 
+#include <cstdint>
 #include <functional>
 
 #include <memory>
@@ -54,9 +55,12 @@ class GridMultigrid {
  public:
   // dims: grid points per axis; inside: dims.prod() flags (x fastest, then y, then z). The
   // unknowns are the set flags, numbered in that order. Points on the grid's outer layer must
-  // not be set. Throws std::invalid_argument for bad options or no unknown.
+  // not be set. cut (empty, or one per point): bit d set removes the coupling to neighbour d
+  // (-x, +x, -y, +y, -z, +z), which then counts as a Dirichlet point, as across a thin gap of
+  // the domain; it must be symmetric. The coarse levels ignore cuts (CG makes up for it).
+  // Throws std::invalid_argument for bad options or no unknown.
   GridMultigrid(const Eigen::Vector3i& dims, const std::vector<char>& inside,
-                const MultigridOptions& options = {});
+                const MultigridOptions& options = {}, const std::vector<std::uint8_t>& cut = {});
   ~GridMultigrid();
   GridMultigrid(const GridMultigrid&) = delete;
   GridMultigrid& operator=(const GridMultigrid&) = delete;

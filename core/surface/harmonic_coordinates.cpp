@@ -113,6 +113,91 @@ void check_options(const HarmonicOptions& o) {
   }
 }
 
+// Faces near each grid point: those whose bounding box, grown by `reach`, holds the point. A
+// segment from a grid point that crosses the cage within `reach` of it crosses one of these.
+struct FaceIndex {
+  std::vector<std::int32_t> start, faces;
+  const std::int32_t* begin(std::int64_t p) const {
+    return faces.data() + start[static_cast<std::size_t>(p)];
+  }
+  const std::int32_t* end(std::int64_t p) const {
+    return faces.data() + start[static_cast<std::size_t>(p) + 1];
+  }
+};
+
+FaceIndex index_faces(const TriMesh& cage, const Grid& g, double reach) {
+  FaceIndex fi;
+  fi.start.assign(static_cast<std::size_t>(g.size()) + 1, 0);
+  const std::int64_t n[3] = {g.nx, g.ny, g.nz};
+  auto range = [&](int f, std::int64_t lo[3], std::int64_t hi[3]) {
+    Eigen::Vector3d a = cage.V.row(cage.F(f, 0)).transpose(), b = a;
+    for (int k = 1; k < 3; ++k) {
+      a = a.cwiseMin(cage.V.row(cage.F(f, k)).transpose());
+      b = b.cwiseMax(cage.V.row(cage.F(f, k)).transpose());
+    }
+    for (int d = 0; d < 3; ++d) {
+      lo[d] = std::max<std::int64_t>(
+          0, static_cast<std::int64_t>(std::ceil((a[d] - reach - g.origin[d]) / g.h)));
+      hi[d] = std::min<std::int64_t>(
+          n[d] - 1, static_cast<std::int64_t>(std::floor((b[d] + reach - g.origin[d]) / g.h)));
+    }
+  };
+  for (int pass = 0; pass < 2; ++pass) {
+    std::vector<std::int32_t> fill;
+    if (pass == 1) {
+      for (std::size_t p = 0; p < static_cast<std::size_t>(g.size()); ++p)
+        fi.start[p + 1] += fi.start[p];
+      fi.faces.resize(static_cast<std::size_t>(fi.start.back()));
+      fill.assign(fi.start.begin(), fi.start.end() - 1);
+    }
+    for (int f = 0; f < cage.face_count(); ++f) {
+      std::int64_t lo[3], hi[3];
+      range(f, lo, hi);
+      for (auto k = lo[2]; k <= hi[2]; ++k) {
+        for (auto j = lo[1]; j <= hi[1]; ++j) {
+          for (auto i = lo[0]; i <= hi[0]; ++i) {
+            const auto p = static_cast<std::size_t>(g.id(i, j, k));
+            if (pass == 0)
+              ++fi.start[p + 1];
+            else
+              fi.faces[static_cast<std::size_t>(fill[p]++)] = f;
+          }
+        }
+      }
+    }
+  }
+  return fi;
+}
+
+// The first crossing of the segment a -> b with one of the faces [begin, end): its face and
+// the barycentric coordinates there (Moller-Trumbore, ends included).
+bool first_crossing(const TriMesh& cage, const std::int32_t* begin, const std::int32_t* end,
+                    const Eigen::Vector3d& a, const Eigen::Vector3d& b, int* face,
+                    Eigen::Vector3d* bary) {
+  const Eigen::Vector3d d = b - a;
+  double best = 2.0;
+  for (const std::int32_t* f = begin; f != end; ++f) {
+    const Eigen::Vector3d p0 = cage.V.row(cage.F(*f, 0)).transpose();
+    const Eigen::Vector3d e1 = cage.V.row(cage.F(*f, 1)).transpose() - p0;
+    const Eigen::Vector3d e2 = cage.V.row(cage.F(*f, 2)).transpose() - p0;
+    const Eigen::Vector3d pv = d.cross(e2);
+    const double det = e1.dot(pv);
+    if (std::abs(det) < 1e-14 * e1.norm() * e2.norm() * d.norm()) continue;  // parallel
+    const Eigen::Vector3d tv = a - p0;
+    const double u = tv.dot(pv) / det;
+    if (u < 0 || u > 1) continue;
+    const Eigen::Vector3d qv = tv.cross(e1);
+    const double v = d.dot(qv) / det;
+    if (v < 0 || u + v > 1) continue;
+    const double t = e2.dot(qv) / det;
+    if (t < 0 || t > 1 || t >= best) continue;
+    best = t;
+    *face = *f;
+    *bary = Eigen::Vector3d(1 - u - v, u, v);
+  }
+  return best <= 1.0;
+}
+
 }  // namespace
 
 Eigen::MatrixXd harmonic_coordinates(const TriMesh& cage, const Eigen::MatrixXd& points,
@@ -209,36 +294,120 @@ Eigen::MatrixXd harmonic_coordinates(const TriMesh& cage, const Eigen::MatrixXd&
   rep.unknowns = static_cast<int>(unknowns);
   rep.dirichlet = static_cast<int>(nd);
 
-  // 7-point Laplacian on the unknowns; Dirichlet neighbours go to the right-hand side through
-  // the coupling matrix Bc (#unknowns by #dirichlet).
+  // 7-point Laplacian on the unknowns. A stencil edge that crosses the cage is cut: the
+  // neighbour's value is the cage's boundary function at the crossing (the hat functions of
+  // the crossed face), whether the neighbour is outside or inside another part of the cage, so
+  // two limbs closer than a cell (the legs) never share a value. An outside neighbour with no
+  // crossing found (a tangent edge) keeps its closest-point value through Bc.
   t0 = Clock::now();
-  std::vector<Eigen::Triplet<double>> lt, bt;
-  lt.reserve(static_cast<std::size_t>(7 * unknowns));
-  for (std::int64_t k = 0; k < g.nz; ++k) {
-    for (std::int64_t j = 0; j < g.ny; ++j) {
-      for (std::int64_t i = 0; i < g.nx; ++i) {
-        const std::int64_t row = index[static_cast<std::size_t>(g.id(i, j, k))];
-        if (row < 0) continue;
-        lt.emplace_back(int(row), int(row), 6.0);
-        const std::int64_t nb[6][3] = {{i - 1, j, k}, {i + 1, j, k}, {i, j - 1, k},
-                                       {i, j + 1, k}, {i, j, k - 1}, {i, j, k + 1}};
-        for (const auto& q : nb) {
-          // Inside points always have their 26 neighbours in range (the grid is padded).
-          const std::int64_t col = index[static_cast<std::size_t>(g.id(q[0], q[1], q[2]))];
-          if (col >= 0)
-            lt.emplace_back(int(row), int(col), -1.0);
-          else
-            bt.emplace_back(int(row), int(-2 - col), 1.0);
-        }
+  const FaceIndex near = index_faces(cage, g, 2 * g.h);
+  auto neighbour = [&](std::int64_t id, int d) {
+    static constexpr int kStep[6][3] = {{-1, 0, 0}, {1, 0, 0},  {0, -1, 0},
+                                        {0, 1, 0},  {0, 0, -1}, {0, 0, 1}};
+    return id + kStep[d][0] + g.nx * (kStep[d][1] + g.ny * kStep[d][2]);
+  };
+  auto position = [&](std::int64_t id) {
+    return g.pos(id % g.nx, (id / g.nx) % g.ny, id / (g.nx * g.ny));
+  };
+  // Crossings of each unknown's 6 edges, keyed by 6 * unknown + direction.
+  struct Crossing {
+    int face = 0;
+    Eigen::Vector3d bary;
+  };
+  std::unordered_map<std::int64_t, Crossing> crossing;
+  std::vector<std::uint8_t> cut(static_cast<std::size_t>(g.size()), 0);
+  for (std::int64_t id = 0; id < g.size(); ++id) {
+    const std::int64_t row = index[static_cast<std::size_t>(id)];
+    if (row < 0 || near.begin(id) == near.end(id)) continue;
+    for (int d = 0; d < 6; ++d) {
+      Crossing c;
+      if (first_crossing(cage, near.begin(id), near.end(id), position(id),
+                         position(neighbour(id, d)), &c.face, &c.bary)) {
+        crossing[6 * row + d] = c;
+        cut[static_cast<std::size_t>(id)] |= static_cast<std::uint8_t>(1u << d);
       }
     }
   }
-  Eigen::SparseMatrix<double> L(unknowns, unknowns), Bc(unknowns, nd);
+  // An edge between two unknowns is cut from both ends or neither (L stays symmetric): when
+  // rounding finds the crossing from one end only (an edge through a cage edge or a grid point
+  // on a face), the other end takes the same crossing.
+  for (std::int64_t id = 0; id < g.size(); ++id) {
+    const std::int64_t row = index[static_cast<std::size_t>(id)];
+    if (row < 0) continue;
+    for (int d = 0; d < 6; ++d) {
+      const std::int64_t nid = neighbour(id, d);
+      const std::int64_t col = index[static_cast<std::size_t>(nid)];
+      const int back = d ^ 1;
+      if (col < 0 || !(cut[static_cast<std::size_t>(id)] & (1u << d)) ||
+          (cut[static_cast<std::size_t>(nid)] & (1u << back)))
+        continue;
+      crossing[6 * col + back] = crossing[6 * row + d];
+      cut[static_cast<std::size_t>(nid)] |= static_cast<std::uint8_t>(1u << back);
+    }
+  }
+  std::vector<Eigen::Triplet<double>> lt, bt, ct;
+  lt.reserve(static_cast<std::size_t>(7 * unknowns));
+  for (std::int64_t id = 0; id < g.size(); ++id) {
+    const std::int64_t row = index[static_cast<std::size_t>(id)];
+    if (row < 0) continue;
+    lt.emplace_back(int(row), int(row), 6.0);
+    for (int d = 0; d < 6; ++d) {
+      // Inside points always have their 26 neighbours in range (the grid is padded).
+      const std::int64_t col = index[static_cast<std::size_t>(neighbour(id, d))];
+      if (cut[static_cast<std::size_t>(id)] & (1u << d)) {
+        const Crossing& c = crossing.at(6 * row + d);
+        for (int k = 0; k < 3; ++k) ct.emplace_back(int(row), cage.F(c.face, k), c.bary[k]);
+      } else if (col >= 0) {
+        lt.emplace_back(int(row), int(col), -1.0);
+      } else {
+        bt.emplace_back(int(row), int(-2 - col), 1.0);
+      }
+    }
+  }
+  crossing = {};
+  Eigen::SparseMatrix<double> L(unknowns, unknowns), Bc(unknowns, nd), Cr(unknowns, m);
   L.setFromTriplets(lt.begin(), lt.end());
   Bc.setFromTriplets(bt.begin(), bt.end());
-  lt.clear();
-  lt.shrink_to_fit();
-  const Eigen::SparseMatrix<double> rhs_all = Bc * D;  // #unknowns by #cage, sparse
+  Cr.setFromTriplets(ct.begin(), ct.end());
+  lt = {};
+  const Eigen::SparseMatrix<double> rhs_all = Bc * D + Cr;  // #unknowns by #cage, sparse
+
+  // Evaluation: each point is the trilinear blend of its cell's corners, where a corner across
+  // the cage from the point (or outside it) gives the boundary function where the segment
+  // from the point leaves the cage. So W = Ew X + Eb: Ew over the unknowns, Eb the direct part.
+  Eigen::SparseMatrix<double, Eigen::RowMajor> Ew(points.rows(), unknowns);
+  Eigen::MatrixXd Eb = Eigen::MatrixXd::Zero(points.rows(), m);
+  {
+    const Eigen::SparseMatrix<double, Eigen::RowMajor> Dr = D;
+    std::vector<Eigen::Triplet<double>> et;
+    for (Eigen::Index r = 0; r < points.rows(); ++r) {
+      const auto& c = cell[static_cast<std::size_t>(r)];
+      const Eigen::Vector3d x = points.row(r).transpose();
+      const Eigen::Vector3d q =
+          (x - g.origin) / g.h - Eigen::Vector3d(double(c[0]), double(c[1]), double(c[2]));
+      for (int corner = 0; corner < 8; ++corner) {
+        const int di = corner & 1, dj = (corner >> 1) & 1, dk = corner >> 2;
+        const double wt =
+            (di ? q.x() : 1 - q.x()) * (dj ? q.y() : 1 - q.y()) * (dk ? q.z() : 1 - q.z());
+        if (wt == 0) continue;
+        const std::int64_t id = g.id(c[0] + di, c[1] + dj, c[2] + dk);
+        const std::int64_t idx = index[static_cast<std::size_t>(id)];
+        int face = 0;
+        Eigen::Vector3d bary;
+        if (first_crossing(cage, near.begin(id), near.end(id), x,
+                           g.pos(c[0] + di, c[1] + dj, c[2] + dk), &face, &bary)) {
+          for (int k = 0; k < 3; ++k) Eb(r, cage.F(face, k)) += wt * bary[k];
+        } else if (idx >= 0) {
+          et.emplace_back(int(r), int(idx), wt);
+        } else {
+          for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(Dr, -2 - idx); it;
+               ++it)
+            Eb(r, it.col()) += wt * it.value();
+        }
+      }
+    }
+    Ew.setFromTriplets(et.begin(), et.end());
+  }
   rep.assemble_seconds = seconds_since(t0);
 
   // Direct for small interiors (one factor, cheap back-substitutions), multigrid above: the
@@ -254,7 +423,7 @@ Eigen::MatrixXd harmonic_coordinates(const TriMesh& cage, const Eigen::MatrixXd&
     MultigridOptions mo;
     mo.tolerance = options.tolerance;
     mo.threads = options.threads;
-    mg = std::make_unique<GridMultigrid>(rep.grid, inside, mo);
+    mg = std::make_unique<GridMultigrid>(rep.grid, inside, mo, cut);
     rep.levels = static_cast<int>(mg->stats().level_unknowns.size());
   } else {
     direct.emplace();
@@ -269,31 +438,9 @@ Eigen::MatrixXd harmonic_coordinates(const TriMesh& cage, const Eigen::MatrixXd&
   // Solve in blocks of right-hand sides, interpolating each block straight into the output so
   // the full grid solution (#unknowns by #cage) is never held at once.
   t0 = Clock::now();
-  Eigen::MatrixXd W = Eigen::MatrixXd::Zero(points.rows(), m);
-  const Eigen::SparseMatrix<double, Eigen::RowMajor> Dr = D;
+  Eigen::MatrixXd W = std::move(Eb);
   auto interpolate = [&](int c0, const Eigen::MatrixXd& X) {
-    const auto nc = static_cast<int>(X.cols());
-    for (Eigen::Index r = 0; r < points.rows(); ++r) {
-      const auto& c = cell[static_cast<std::size_t>(r)];
-      const Eigen::Vector3d q = (points.row(r).transpose() - g.origin) / g.h -
-                                Eigen::Vector3d(double(c[0]), double(c[1]), double(c[2]));
-      for (int corner = 0; corner < 8; ++corner) {
-        const int di = corner & 1, dj = (corner >> 1) & 1, dk = corner >> 2;
-        const double wt =
-            (di ? q.x() : 1 - q.x()) * (dj ? q.y() : 1 - q.y()) * (dk ? q.z() : 1 - q.z());
-        if (wt == 0) continue;
-        const std::int64_t idx =
-            index[static_cast<std::size_t>(g.id(c[0] + di, c[1] + dj, c[2] + dk))];
-        if (idx >= 0) {
-          W.row(r).segment(c0, nc) += wt * X.row(idx);
-        } else {
-          for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(Dr, -2 - idx); it;
-               ++it) {
-            if (it.col() >= c0 && it.col() < c0 + nc) W(r, it.col()) += wt * it.value();
-          }
-        }
-      }
-    }
+    W.middleCols(c0, X.cols()) += Ew * X;
   };
   if (mg) {
     mg->solve(rhs_all, [&](Eigen::Index c0, const Eigen::MatrixXd& X) {
@@ -347,7 +494,8 @@ struct Fnv {
   }
 };
 
-constexpr char kMagic[8] = {'T', 'S', 'H', 'C', 'v', '1', 0, 0};
+// v2: stencil edges cut at the cage (the values differ from v1's near the cage).
+constexpr char kMagic[8] = {'T', 'S', 'H', 'C', 'v', '2', 0, 0};
 
 }  // namespace
 

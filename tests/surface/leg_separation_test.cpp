@@ -1,8 +1,9 @@
 // The daemon's cage filter at its default resolution (surface.cage_resolution): the template is
 // bound to the fitted humanoid cage as firmware-host/daemon/pipeline.cpp does it (2% margin,
 // harmonic coordinates, 16 weights kept per vertex), and the handles of one leg must not move
-// the other leg. At a coarse grid (24 cells: ~7.5 cm, less than the gap between the legs) both
-// legs share grid values, and a kick of one leg drags the other.
+// the other leg. On a coarse grid (16 cells: 11 cm, the feet's cages are 2.7 cm apart) the
+// cell corners of one foot's vertices reach the other foot, and a kick of one leg drags the
+// other.
 #include "core/motion/skeleton.hpp"
 #include "core/surface/cage.hpp"
 #include "core/surface/cage_weights.hpp"
@@ -12,6 +13,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
 #include <vector>
 
 using namespace toonstage;
@@ -51,19 +55,20 @@ Crosstalk crosstalk(int resolution) {
   ho.resolution = resolution;
   const Eigen::MatrixXd W = surface::harmonic_coordinates(b.cage, perf.mesh.V, ho);
   const surface::CageWeights R = surface::reduce_weights(W, 16);
-  // A leg's handles: its rings from the thigh down (the crotch ring above them is the pelvis',
-  // shared by both legs); a leg's vertices: those below the crotch (the lowest pelvis vertex),
-  // where the legs are apart. Sides by x (the performer's left is +x).
+  // The legs are apart below the cage's crotch: the lowest cage vertex on an edge across the
+  // body's midplane (the legs' rings keep to their side, the torso's rings span it). A leg's
+  // handles and vertices are those below it, by side (the performer's left is +x).
   const Eigen::MatrixX3d J = motion::rest_positions(perf.skeleton);
-  const double hip = J(perf.skeleton.find("LeftUpLeg"), 1);
-  const double knee = J(perf.skeleton.find("LeftLeg"), 1);
-  const double below_handles = hip - 0.25 * (hip - knee);
-  double crotch = 1e9;
-  for (Eigen::Index i = 0; i < perf.mesh.V.rows(); ++i) {
-    if (perf.vertex_part[static_cast<std::size_t>(i)] == sim::BodyPart::kPelvis)
-      crotch = std::min(crotch, perf.mesh.V(i, 1));
-  }
   const double centre = J(perf.skeleton.find("Hips"), 0);
+  double crotch = 1e300;
+  for (int f = 0; f < b.cage.face_count(); ++f) {
+    for (int e = 0; e < 3; ++e) {
+      const int u = b.cage.F(f, e), v = b.cage.F(f, (e + 1) % 3);
+      if ((b.cage.V(u, 0) - centre) * (b.cage.V(v, 0) - centre) < 0)
+        crotch = std::min({crotch, b.cage.V(u, 1), b.cage.V(v, 1)});
+    }
+  }
+  const double below_handles = crotch - 1e-9;
   std::vector<char> left_handle(static_cast<std::size_t>(b.cage.vertex_count()), 0),
       right_handle(left_handle);
   int nl = 0, nr = 0;
@@ -88,12 +93,6 @@ Crosstalk crosstalk(int resolution) {
       if ((left ? right_handle : left_handle)[static_cast<std::size_t>(it.col())]) s += it.value();
     }
     double& worst = left ? c.right_to_left : c.left_to_right;
-    if (std::abs(s) > worst && std::getenv("LEG_DEBUG")) {
-      std::printf("v %d (%.3f %.3f %.3f) left %d s %.3f:", i, perf.mesh.V(i, 0), perf.mesh.V(i, 1), perf.mesh.V(i, 2), left, s);
-      for (surface::CageWeights::InnerIterator it(R, i); it; ++it)
-        std::printf(" [%d (%.3f %.3f %.3f) %.3f]", int(it.col()), b.cage.V(it.col(), 0), b.cage.V(it.col(), 1), b.cage.V(it.col(), 2), it.value());
-      std::printf("\n");
-    }
     worst = std::max(worst, std::abs(s));
   }
   EXPECT_GT(vl, 100);
@@ -109,13 +108,10 @@ TEST(LegSeparation, OneLegsHandlesDoNotMoveTheOtherLegAtTheDefaultResolution) {
   // A 10 cm kick of one leg's handles moves the other leg by less than 0.1 mm.
   EXPECT_LT(c.left_to_right, 1e-3) << "at " << resolution << " cells";
   EXPECT_LT(c.right_to_left, 1e-3) << "at " << resolution << " cells";
-  // The old default did not separate them: the check can fail.
-  const Crosstalk old = crosstalk(24);
-  for (int r : {32, 40, 48, 56, 64, 80, 96}) {
-    const Crosstalk x = crosstalk(r);
-    std::printf("  %d: %.3g %.3g\n", r, x.left_to_right, x.right_to_left);
-  }
-  EXPECT_GT(std::max(old.left_to_right, old.right_to_left), 1e-2);
-  std::printf("leg crosstalk: %d cells %.3g / %.3g, 24 cells %.3g / %.3g\n", resolution,
-              c.left_to_right, c.right_to_left, old.left_to_right, old.right_to_left);
+  // A coarse grid does not separate them (one cell spans the gap between the feet), so the
+  // check can fail.
+  const Crosstalk coarse = crosstalk(16);
+  EXPECT_GT(std::max(coarse.left_to_right, coarse.right_to_left), 1e-2);
+  std::printf("leg crosstalk: %d cells %.3g / %.3g, 16 cells %.3g / %.3g\n", resolution,
+              c.left_to_right, c.right_to_left, coarse.left_to_right, coarse.right_to_left);
 }
