@@ -7,9 +7,10 @@
 // unknown (the grid points where `inside` is set); every other neighbour is a homogeneous
 // Dirichlet point (the caller folds its boundary values into the right-hand side). L is SPD.
 //
-// Solver: conjugate gradients, one per column but advanced together so every sweep streams all
-// columns of a grid point at once (storage is column-contiguous per grid point), preconditioned
-// by a symmetric V-cycle:
+// Solver: flexible (Polak-Ribiere) conjugate gradients, one per column but advanced together in
+// blocks so every sweep streams all columns of a grid point at once (storage is column-contiguous
+// per grid point), in double, preconditioned by one symmetric V-cycle in float (half the memory
+// traffic; the flexible form tolerates the rounding making it not exactly linear):
 //  - levels: vertex-centred coarsening (coarse point I sits on fine point 2I), a coarse point is
 //    an unknown when its fine point is: the coarse boundary then stays within half a coarse cell
 //    of the fine one on every level (taking a coarse point when any fine unknown restricts to

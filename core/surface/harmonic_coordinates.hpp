@@ -4,18 +4,21 @@
 // inside the cage with boundary values that are the piecewise-linear hat function of j on the
 // cage faces. Discretised on a regular voxel grid over the cage's bounds:
 //  - grid points inside the cage (ray winding along x) are the unknowns;
-//  - grid points outside but next to an inside point (26-neighbourhood), or at a corner of a cell
-//    holding an evaluated point, are Dirichlet points whose value is the hat functions at their
-//    closest point on the cage (barycentric coordinates on the closest face);
+//  - a stencil edge from an unknown that crosses the cage is cut: its far end counts as a
+//    boundary value, the hat functions at the crossing (the crossed face's barycentrics), even
+//    when the far end is inside another part of the cage, so parts closer than a cell (two
+//    legs) do not share values; an outside neighbour with no crossing found (tangent edges) takes
+//    the hat functions at its closest cage point;
 //  - the 7-point Laplacian over the unknowns is solved for all #cage right-hand sides either by
 //    a direct factorisation (CHOLMOD supernodal Cholesky, fill-reducing ordering), for small
 //    interiors, or by multigrid-preconditioned CG (grid_multigrid.hpp), whose cost grows
 //    linearly with the interior where the factor's fill grows like its square;
-//  - weights at the points are the trilinear interpolation of the grid values.
-// Properties: partition of unity to solver precision, non-negativity (discrete maximum principle),
-// linear precision and boundary interpolation up to the grid error, which is first order in the
-// spacing (the Dirichlet points sit up to one cell outside the cage): docs/performance.md gives
-// measured figures.
+//  - weights at the points are the trilinear interpolation of their cell's corners, a corner
+//    across the cage from the point giving the hat functions where the segment leaves the cage.
+// Properties: partition of unity to solver precision (the multigrid's tolerance), non-negativity
+// (discrete maximum principle; the multigrid clamps its iteration error at 0), linear precision
+// and boundary interpolation up to the grid error, first order in the spacing:
+// docs/performance.md gives measured figures.
 #include "core/surface/mesh.hpp"
 
 #include <Eigen/Core>

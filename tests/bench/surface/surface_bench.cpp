@@ -2,7 +2,8 @@
 //  - per-frame cage fit + LoG filter + rebuild at ~20k vertices / ~116 handles, sparse W (k kept
 //    per vertex) against a dense-W baseline in the same binary;
 //  - harmonic-coordinates precompute at 64 cells on the humanoid cage, and on a ~130-handle box
-//    cage over a cube (a 68^3 grid, the worst case for fill-in);
+//    cage over a cube (a 69^3 grid, the worst case for fill-in), direct and multigrid side by
+//    side;
 //  - mean value coordinates per vertex; skinning per frame.
 #include <benchmark/benchmark.h>
 
@@ -102,21 +103,41 @@ void BM_CageFrameDense(benchmark::State& state) {
 }
 BENCHMARK(BM_CageFrameDense)->Unit(benchmark::kMicrosecond);
 
+// Arg: 0 = direct (CHOLMOD), 1 = multigrid-preconditioned CG; rows side by side.
+surface::HarmonicSolver solver_arg(std::int64_t a) {
+  return a ? surface::HarmonicSolver::kMultigrid : surface::HarmonicSolver::kDirect;
+}
+
+void report(benchmark::State& state, const surface::HarmonicReport& rep, int handles) {
+  state.counters["unknowns"] = rep.unknowns;
+  state.counters["handles"] = handles;
+  state.counters["factor_s"] = rep.factor_seconds;  // multigrid: its setup
+  state.counters["solve_s"] = rep.solve_seconds;
+  state.counters["iterations"] = rep.iterations;
+  state.counters["residual"] = rep.residual;
+  state.SetLabel(rep.solver);
+}
+
 void BM_HarmonicCoordinatesHumanoid64(benchmark::State& state) {
   const auto& s = scene();
   surface::HarmonicReport rep;
+  surface::HarmonicOptions o;
+  o.solver = solver_arg(state.range(0));
+  o.threads = 1;  // one core, as the direct solver
   for (auto _ : state) {
-    auto W = surface::harmonic_coordinates(s.cage, s.performer.mesh.V, {}, &rep);
+    auto W = surface::harmonic_coordinates(s.cage, s.performer.mesh.V, o, &rep);
     benchmark::DoNotOptimize(W.data());
   }
-  state.counters["unknowns"] = rep.unknowns;
-  state.counters["handles"] = s.cage.vertex_count();
-  state.counters["factor_s"] = rep.factor_seconds;
-  state.counters["solve_s"] = rep.solve_seconds;
+  report(state, rep, s.cage.vertex_count());
 }
-BENCHMARK(BM_HarmonicCoordinatesHumanoid64)->Iterations(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_HarmonicCoordinatesHumanoid64)
+    ->Arg(0)
+    ->Arg(1)
+    ->Iterations(1)
+    ->Unit(benchmark::kMillisecond);
 
-void BM_HarmonicCoordinatesCube64(benchmark::State& state) {
+// Args: resolution, solver (0 direct, 1 multigrid), threads (multigrid).
+void BM_HarmonicCoordinatesCube(benchmark::State& state) {
   std::mt19937 rng(7);
   std::uniform_real_distribution<double> u(0.0, 1.0);
   Eigen::MatrixXd P(20000, 3);
@@ -125,28 +146,33 @@ void BM_HarmonicCoordinatesCube64(benchmark::State& state) {
   surface::HarmonicReport rep;
   surface::HarmonicOptions o;
   o.resolution = static_cast<int>(state.range(0));
+  o.solver = solver_arg(state.range(1));
+  o.threads = static_cast<int>(state.range(2));
   for (auto _ : state) {
     auto W = surface::harmonic_coordinates(cage, P, o, &rep);
     benchmark::DoNotOptimize(W.data());
   }
-  state.counters["unknowns"] = rep.unknowns;
-  state.counters["handles"] = cage.vertex_count();
-  state.counters["factor_s"] = rep.factor_seconds;
-  state.counters["solve_s"] = rep.solve_seconds;
+  report(state, rep, cage.vertex_count());
 }
-// 64 cells fill the whole 69^3 grid (258k unknowns): minutes with reference BLAS, so it only
+// The direct solver on the full 69^3 grid (258k unknowns) takes minutes and 1.6 GB, so it only
 // runs with TOONSTAGE_BENCH_HEAVY=1 (docs/performance.md).
 const bool kHeavy = [] {
   const char* e = std::getenv("TOONSTAGE_BENCH_HEAVY");
   if (e && std::string(e) == "1") {
-    benchmark::RegisterBenchmark("BM_HarmonicCoordinatesCube64/64", BM_HarmonicCoordinatesCube64)
-        ->Arg(64)
+    benchmark::RegisterBenchmark("BM_HarmonicCoordinatesCube/64/0/1", BM_HarmonicCoordinatesCube)
+        ->Args({64, 0, 1})
         ->Iterations(1)
         ->Unit(benchmark::kMillisecond);
   }
   return true;
 }();
-BENCHMARK(BM_HarmonicCoordinatesCube64)->Arg(32)->Iterations(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_HarmonicCoordinatesCube)
+    ->Args({32, 0, 1})
+    ->Args({32, 1, 1})
+    ->Args({64, 1, 1})
+    ->Args({64, 1, 2})
+    ->Iterations(1)
+    ->Unit(benchmark::kMillisecond);
 
 void BM_MeanValueCoordinatesPerVertex(benchmark::State& state) {
   const auto& s = scene();
