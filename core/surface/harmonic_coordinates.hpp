@@ -41,8 +41,8 @@ struct HarmonicOptions {
   HarmonicSolver solver = HarmonicSolver::kAuto;
   // kAuto's crossover. Up to the multigrid's coarsest level (4000) the multigrid would itself
   // be one direct solve, and CHOLMOD's is exact in about as little time; above it the multigrid
-  // is faster on every cage measured (docs/performance.md): 2.6x at 10k unknowns (humanoid cage,
-  // 64 cells), 35x at 262k (box, 64 cells).
+  // is faster on every cage measured (docs/performance.md), in CPU time: 1.4x at 9k unknowns
+  // (humanoid cage, 64 cells), 25x at 262k (box cage, 64 cells).
   int direct_max_unknowns = 4000;
   double tolerance = 1e-8;  // multigrid: relative residual per handle
   int threads = 0;          // multigrid: threads over blocks of handles (0: all hardware threads)
@@ -69,7 +69,8 @@ Eigen::MatrixXd harmonic_coordinates(const TriMesh& cage, const Eigen::MatrixXd&
                                      HarmonicReport* report = nullptr);
 
 // The key of a harmonic-coordinates computation: a 64-bit FNV-1a hash of the cage (V, F), the
-// points and the options, as 16 hex digits.
+// points and the options, as 16 hex digits. The solver is not part of it: both give the same
+// coordinates to the multigrid's tolerance.
 std::string harmonic_cache_key(const TriMesh& cage, const Eigen::MatrixXd& points,
                                const HarmonicOptions& options);
 
