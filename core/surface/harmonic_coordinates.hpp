@@ -4,16 +4,21 @@
 // inside the cage with boundary values that are the piecewise-linear hat function of j on the
 // cage faces. Discretised on a regular voxel grid over the cage's bounds:
 //  - grid points inside the cage (ray winding along x) are the unknowns;
-//  - grid points outside but next to an inside point (26-neighbourhood), or at a corner of a cell
-//    holding an evaluated point, are Dirichlet points whose value is the hat functions at their
-//    closest point on the cage (barycentric coordinates on the closest face);
-//  - the 7-point Laplacian over the unknowns is factorised once (CHOLMOD supernodal Cholesky,
-//    fill-reducing ordering) and all #cage right-hand sides are solved against that factor;
-//  - weights at the points are the trilinear interpolation of the grid values.
-// Properties: partition of unity to solver precision, non-negativity (discrete maximum principle),
-// linear precision and boundary interpolation up to the grid error, which is first order in the
-// spacing (the Dirichlet points sit up to one cell outside the cage): docs/performance.md gives
-// measured figures.
+//  - a stencil edge from an unknown that crosses the cage is cut: its far end counts as a
+//    boundary value, the hat functions at the crossing (the crossed face's barycentrics), even
+//    when the far end is inside another part of the cage, so parts closer than a cell (two
+//    legs) do not share values; an outside neighbour with no crossing found (tangent edges) takes
+//    the hat functions at its closest cage point;
+//  - the 7-point Laplacian over the unknowns is solved for all #cage right-hand sides either by
+//    a direct factorisation (CHOLMOD supernodal Cholesky, fill-reducing ordering), for small
+//    interiors, or by multigrid-preconditioned CG (grid_multigrid.hpp), whose cost grows
+//    linearly with the interior where the factor's fill grows like its square;
+//  - weights at the points are the trilinear interpolation of their cell's corners, a corner
+//    across the cage from the point giving the hat functions where the segment leaves the cage.
+// Properties: partition of unity to solver precision (the multigrid's tolerance), non-negativity
+// (discrete maximum principle; the multigrid clamps its iteration error at 0), linear precision
+// and boundary interpolation up to the grid error, first order in the spacing:
+// docs/performance.md gives measured figures.
 #include "core/surface/mesh.hpp"
 
 #include <Eigen/Core>
@@ -23,10 +28,24 @@
 
 namespace toonstage::surface {
 
+enum class HarmonicSolver {
+  kAuto,       // direct up to direct_max_unknowns interior points, multigrid above
+  kDirect,     // CHOLMOD: exact, but time and memory grow like the square of the interior
+  kMultigrid,  // CG with a multigrid V-cycle: linear in the interior, to `tolerance`
+};
+
 struct HarmonicOptions {
   int resolution = 64;  // grid cells along the cage's longest axis; range [8, 256]
   int padding = 2;      // extra cells around the cage's bounds; range [1, 8]
-  int block = 32;       // right-hand sides solved together (memory vs BLAS-3 speed)
+  int block = 32;       // direct: right-hand sides solved together (memory vs BLAS-3 speed)
+  HarmonicSolver solver = HarmonicSolver::kAuto;
+  // kAuto's crossover. Up to the multigrid's coarsest level (4000) the multigrid would itself
+  // be one direct solve, and CHOLMOD's is exact in about as little time; above it the multigrid
+  // is faster on every cage measured (docs/performance.md), in CPU time: 1.4x at 9k unknowns
+  // (humanoid cage, 64 cells), 25x at 262k (box cage, 64 cells).
+  int direct_max_unknowns = 4000;
+  double tolerance = 1e-8;  // multigrid: relative residual per handle
+  int threads = 0;          // multigrid: threads over blocks of handles (0: all hardware threads)
 };
 
 struct HarmonicReport {
@@ -35,8 +54,12 @@ struct HarmonicReport {
   int unknowns = 0;                                // interior grid points
   int dirichlet = 0;                               // boundary grid points
   double classify_seconds = 0, assemble_seconds = 0, factor_seconds = 0, solve_seconds = 0;
-  double total_seconds = 0;
+  double total_seconds = 0;  // factor_seconds: the multigrid's setup for that solver
   bool from_cache = false;
+  const char* solver = "";  // "direct" or "multigrid"
+  int levels = 0;           // multigrid: grids in the hierarchy
+  int iterations = 0;       // multigrid: CG iterations of the slowest block of handles
+  double residual = 0;      // multigrid: largest relative residual reached
 };
 
 // #points by #cage vertices. The cage must be closed and enclose the points. Throws
@@ -46,7 +69,8 @@ Eigen::MatrixXd harmonic_coordinates(const TriMesh& cage, const Eigen::MatrixXd&
                                      HarmonicReport* report = nullptr);
 
 // The key of a harmonic-coordinates computation: a 64-bit FNV-1a hash of the cage (V, F), the
-// points and the options, as 16 hex digits.
+// points and the options, as 16 hex digits. The solver is not part of it: both give the same
+// coordinates to the multigrid's tolerance.
 std::string harmonic_cache_key(const TriMesh& cage, const Eigen::MatrixXd& points,
                                const HarmonicOptions& options);
 
