@@ -3,6 +3,6 @@
 toonstage_library(toonstage_core_surface
   SOURCES mesh.cpp skinning.cpp cage.cpp mean_value_coordinates.cpp cage_weights.cpp
           harmonic_coordinates.cpp cage_filter.cpp mesh_io.cpp retarget.cpp
-          heat_weights.cpp position_retarget.cpp
+          heat_weights.cpp position_retarget.cpp joint_map.cpp character_fit.cpp
   DEPS toonstage_core_motion toonstage_core_filter toonstage_core_common Eigen3::Eigen
-  PRIVATE_DEPS toonstage_cholmod assimp::assimp)
+  PRIVATE_DEPS toonstage_cholmod assimp::assimp yaml-cpp)

@@ -64,6 +64,11 @@ SkinWeights heat_weights(const TriMesh& mesh, const motion::Skeleton& skeleton,
     }
     best = std::max(best, 1e-6);
     h(i) = options.heat / (best * best);
+    if (area(i) <= 0) {
+      // On no face (an unused vertex, degenerate faces only): no diffusion reaches it, so it
+      // follows its nearest bone rigidly instead of making the system singular.
+      area(i) = 1.0 / h(i);
+    }
     int ties = 0;
     for (std::size_t b = 0; b < bones.size(); ++b) ties += d[b] <= best * 1.01 ? 1 : 0;
     for (std::size_t b = 0; b < bones.size(); ++b) {

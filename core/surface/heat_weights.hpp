@@ -19,8 +19,8 @@ struct HeatWeightOptions {
   double min_weight = 0.01;
 };
 
-// #V by skeleton.size() weights, rows summing to 1. Throws std::invalid_argument when the
-// skeleton has no bone or the system is singular (e.g. a vertex not on any face).
+// #V by skeleton.size() weights, rows summing to 1. A vertex on no face follows its nearest bone.
+// Throws std::invalid_argument when the skeleton has no bone or the system is singular.
 SkinWeights heat_weights(const TriMesh& mesh, const motion::Skeleton& skeleton,
                          const HeatWeightOptions& options = {});
 

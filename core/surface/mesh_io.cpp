@@ -792,8 +792,23 @@ TriMesh read_assimp_mesh(const std::filesystem::path& path, Character* character
   for (const auto& [node, mi] : meshes) {
     const aiMesh* mesh = scene->mMeshes[mi];
     for (unsigned b = 0; b < mesh->mNumBones; ++b) {
-      bind.emplace(mesh->mBones[b]->mName.C_Str(),
-                   to_eigen(mesh->mBones[b]->mOffsetMatrix).inverse());
+      const aiBone* bone = mesh->mBones[b];
+      // A bone that no node carries cannot be posed: the skin would silently lose its weights.
+      if (!scene->mRootNode->FindNode(bone->mName)) {
+        throw ParseError(path.string(), std::string("the skin references bone '") +
+                                            bone->mName.C_Str() +
+                                            "', which is not in the file's node hierarchy");
+      }
+      for (unsigned w = 0; w < bone->mNumWeights; ++w) {
+        if (bone->mWeights[w].mVertexId >= mesh->mNumVertices ||
+            !std::isfinite(bone->mWeights[w].mWeight) || bone->mWeights[w].mWeight < 0) {
+          throw ParseError(path.string(), std::string("bone '") + bone->mName.C_Str() +
+                                              "' has a bad weight (vertex " +
+                                              std::to_string(bone->mWeights[w].mVertexId) + " of " +
+                                              std::to_string(mesh->mNumVertices) + ")");
+        }
+      }
+      bind.emplace(bone->mName.C_Str(), to_eigen(bone->mOffsetMatrix).inverse());
     }
   }
   std::vector<std::string> joint_names;

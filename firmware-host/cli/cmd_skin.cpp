@@ -1,12 +1,14 @@
 // toonstage skin CHARACTER MOTION.bvh -o OUTDIR: a mesh sequence from a skeletal clip (Fig. 4).
 //   CHARACTER: the word `performer` (the built-in procedural performer, see sim/performer) or a
-//              rigged file read through Assimp (glTF 2.0 .gltf/.glb, FBX, ...) with a skin.
-//   The clip is retargeted onto the character by joint name (rest-direction corrected, root
-//   translation scaled), optionally stretched (--stretch: the paper's §3 cartoon filter +
-//   skeletal Laplacian, whose bone stretch the skin follows), then skinned (DQS or LBS) and
-//   written as OUTDIR/frame_NNNNNN.ply (or .obj), NNNNNN = the clip's frame number, with
-//   OUTDIR/sequence.json: the sequence's rate (the clip's / --every) and the frame numbers, which
-//   `toonstage cage-filter` reads.
+//              mesh file (glTF 2.0 .gltf/.glb, FBX, Collada, OBJ, PLY, ...): a rigged file keeps
+//              its skin, a bare mesh is fitted to the clip's rest pose and bound with heat
+//              weights (core/surface/character_fit.hpp, the daemon's `character:` does the same).
+//   The clip's joints are mapped onto the rig (--joint-map: a YAML file, or auto/cmu/mixamo),
+//   retargeted (rest-direction corrected, root translation scaled), optionally stretched
+//   (--stretch: the paper's §3 cartoon filter + skeletal Laplacian, whose bone stretch the skin
+//   follows), then skinned (DQS or LBS) and written as OUTDIR/frame_NNNNNN.ply (or .obj),
+//   NNNNNN = the clip's frame number, with OUTDIR/sequence.json: the sequence's rate (the clip's
+//   / --every) and the frame numbers, which `toonstage cage-filter` reads.
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -22,6 +24,7 @@
 #include "core/motion/bvh.hpp"
 #include "core/stretch/stretch_clip.hpp"
 #include "core/surface/cage.hpp"
+#include "core/surface/character_fit.hpp"
 #include "core/surface/mesh_io.hpp"
 #include "core/surface/retarget.hpp"
 #include "core/surface/skinning.hpp"
@@ -35,6 +38,8 @@ namespace {
 
 struct Options {
   std::string character, motion, output, write_rest, write_cage;
+  std::string joint_map = "auto", up_axis = "auto", facing = "auto", group, cache;
+  double character_scale = 0.0;
   std::string method = "dqs";
   std::string format = "ply";
   bool stretch = false, no_volume = false;
@@ -43,7 +48,9 @@ struct Options {
 };
 
 int run(const Options& o) {
+  const auto source = toonstage::motion::read_bvh(o.motion);
   su::Character ch;
+  std::string how = "built in";
   if (o.character == "performer") {
     toonstage::sim::PerformerOptions po;
     po.target_vertices = o.vertices;
@@ -52,21 +59,33 @@ int run(const Options& o) {
     ch.skeleton = std::move(p.skeleton);
     ch.weights = std::move(p.weights);
   } else {
-    ch = su::read_character(o.character);
-    if (!ch.has_skin()) {
-      throw toonstage::Error(o.character +
-                             ": no skin weights in the file (a rigged glTF/FBX is "
-                             "needed, or use `performer`)");
-    }
+    su::CharacterFitOptions fo;
+    fo.scale = o.character_scale;
+    fo.up_axis = o.up_axis;
+    fo.facing = o.facing;
+    fo.group = o.group;
+    fo.cache_dir = o.cache;
+    auto fitted = su::fit_character(o.character, source.skeleton,
+                                    su::guess_metres_per_unit(source.skeleton), fo);
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "%s, up %s, facing %s, scale %.4g; read %.2f s, bind %.2f s",
+                  fitted.skin_from_file       ? "the file's skin"
+                  : fitted.weights_from_cache ? "heat weights (cached)"
+                                              : "heat weights",
+                  fitted.up_axis.c_str(), fitted.facing.c_str(), fitted.scale, fitted.read_seconds,
+                  fitted.bind_seconds);
+    how = buf;
+    ch = std::move(fitted.character);
   }
   if (!o.write_rest.empty()) su::write_mesh(o.write_rest, ch.mesh);
   if (!o.write_cage.empty())
     su::write_mesh(o.write_cage, su::make_humanoid_cage(ch.mesh, ch.skeleton));
-  const auto source = toonstage::motion::read_bvh(o.motion);
   su::RetargetOptions ro;
   ro.translation_scale = o.scale;
   su::RetargetReport rr;
-  auto clip = su::retarget(source, ch.skeleton, ro, &rr);
+  su::JointBinding binding;
+  auto clip = su::clip_on_character(source, ch.skeleton, su::load_joint_map(o.joint_map), ro, &rr,
+                                    &binding, o.character);
   // The frames to write: --start, then every --every, --frames of them (default: to the end).
   const int total = clip.frame_count();
   if (o.start >= total) {
@@ -80,11 +99,13 @@ int run(const Options& o) {
        t += o.every)
     wanted.push_back(static_cast<int>(t));
   const int short_by = o.frames < 0 ? 0 : o.frames - static_cast<int>(wanted.size());
-  std::printf("character   %s: %d vertices, %d faces, %d joints\n", o.character.c_str(),
-              ch.mesh.vertex_count(), ch.mesh.face_count(), ch.skeleton.size());
-  std::printf("motion      %s: %d frames at %.4g Hz, %d joints matched by name, scale %.5g\n",
-              o.motion.c_str(), source.frame_count(), source.rate(), rr.matched_joints,
-              rr.translation_scale);
+  std::printf("character   %s: %d vertices, %d faces, %d joints (%s)\n", o.character.c_str(),
+              ch.mesh.vertex_count(), ch.mesh.face_count(), ch.skeleton.size(), how.c_str());
+  std::printf(
+      "motion      %s: %d frames at %.4g Hz, %d rig joints driven (joint map %s), %zu "
+      "follow their parent, scale %.5g\n",
+      o.motion.c_str(), source.frame_count(), source.rate(), binding.mapped, o.joint_map.c_str(),
+      binding.unmapped.size(), rr.translation_scale);
   toonstage::stretch::StretchResult stretched;
   toonstage::motion::MotionClip filtered;
   if (o.stretch) {
@@ -144,8 +165,25 @@ toonstage::cli::CommandRegistrar reg(
     [](CLI::App& sub) -> toonstage::cli::Runner {
       auto o = std::make_shared<Options>();
       sub.add_option("CHARACTER", o->character,
-                     "`performer` (built-in procedural performer) or a rigged glTF/FBX file")
+                     "`performer` (built-in procedural performer) or a mesh file: a rigged "
+                     "glTF/FBX/Collada keeps its skin, a bare mesh (OBJ, PLY, ...) is fitted and "
+                     "bound with heat weights")
           ->required();
+      sub.add_option("--joint-map", o->joint_map,
+                     "clip joint -> rig joint: a YAML mapping file, or auto (same names, then "
+                     "Mixamo), cmu, mixamo")
+          ->capture_default_str();
+      sub.add_option("--up-axis", o->up_axis, "the character file's up axis")
+          ->capture_default_str()
+          ->check(CLI::IsMember({"auto", "y", "z", "-y", "-z", "x", "-x"}));
+      sub.add_option("--facing", o->facing, "where the upright character faces")
+          ->capture_default_str()
+          ->check(CLI::IsMember({"auto", "+z", "-z", "+x", "-x"}));
+      sub.add_option("--group", o->group, "OBJ: only this group (MakeHuman: body)");
+      sub.add_option("--character-scale", o->character_scale,
+                     "character file units -> metres (default: fitted to the clip's height)")
+          ->check(CLI::NonNegativeNumber);
+      sub.add_option("--cache", o->cache, "heat-weight cache folder (default: none)");
       sub.add_option("MOTION", o->motion, "BVH clip, retargeted by joint name")
           ->required()
           ->check(CLI::ExistingFile);
