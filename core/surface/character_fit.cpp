@@ -155,8 +155,35 @@ void swing_chain(const motion::Skeleton& s, Eigen::MatrixX3d& P, int pivot,
   }
 }
 
+// A standing person's height from the rest pose: skeletons end at the head joint (CMU's is at the
+// chin), well below the top of the head, while the hip joint is at about 0.53 of the height
+// (anthropometric tables), so the larger of the two estimates is used.
+double stature(const Eigen::MatrixX3d& P) {
+  const double bottom = P.col(1).minCoeff();
+  return std::max(P.col(1).maxCoeff() - bottom, (P(0, 1) - bottom) / 0.53);
+}
+
+// The upper body (the root's children that rise above it) stretched vertically about the root
+// so that the top joint sits a head's half-height below the top of the mesh.
+void fit_upper_body(const motion::Skeleton& s, Eigen::MatrixX3d& P, const TriMesh& mesh) {
+  const auto b = bounds(mesh.V);
+  const double H = b(1, 1) - b(0, 1);
+  const double root_y = P(0, 1);
+  const double top = P.col(1).maxCoeff();
+  if (!(top - root_y > 0.1 * H)) return;
+  const double f = std::clamp((b(1, 1) - 0.09 * H - root_y) / (top - root_y), 0.8, 1.5);
+  for (int c : s.joint(0).children) {
+    const std::vector<int> sub = subtree(s, c);
+    double high = -1e300;
+    for (int j : sub) high = std::max(high, P(j, 1));
+    if (high < root_y + 0.1 * H) continue;  // a leg
+    for (int j : sub) P(j, 1) = root_y + f * (P(j, 1) - root_y);
+  }
+}
+
 // The pose skeleton's arms and legs onto the mesh's (both upright, facing +Z, same height).
 Eigen::MatrixX3d fit_limbs(const motion::Skeleton& s, Eigen::MatrixX3d P, const TriMesh& mesh) {
+  fit_upper_body(s, P, mesh);
   const auto b = bounds(mesh.V);
   const double H = b(1, 1) - b(0, 1);
   const Eigen::Vector3d root = P.row(0).transpose();
@@ -328,6 +355,11 @@ motion::MotionClip clip_on_character(const motion::MotionClip& clip, const motio
   return retarget(renamed, rig, options, report);
 }
 
+TriMesh to_fitted_frame(TriMesh mesh, const FittedCharacter& fit) {
+  transform_mesh(mesh, fit.rotation, fit.scale, fit.translation);
+  return mesh;
+}
+
 FittedCharacter fit_character(const std::filesystem::path& file, const motion::Skeleton& pose,
                               double metres_per_unit, const CharacterFitOptions& o,
                               const FitProgress& progress) {
@@ -372,7 +404,7 @@ FittedCharacter fit_character(const std::filesystem::path& file, const motion::S
   upright = (R * c.mesh.V.transpose()).transpose();
   // Scale to the pose skeleton's height, feet on its lowest joint, centred under its root.
   const Eigen::MatrixX3d pose_rest = motion::rest_positions(pose) * metres_per_unit;
-  const double pose_height = pose_rest.col(1).maxCoeff() - pose_rest.col(1).minCoeff();
+  const double pose_height = stature(pose_rest);
   const auto ub = bounds(upright);
   const double mesh_height = ub(1, 1) - ub(0, 1);
   if (!(mesh_height > 0)) throw ParseError(name, "the mesh is flat (no height once upright)");
@@ -387,6 +419,8 @@ FittedCharacter fit_character(const std::filesystem::path& file, const motion::S
   const Eigen::Vector3d target(pose_rest(0, 0), pose_rest.col(1).minCoeff(), pose_rest(0, 2));
   const Eigen::Vector3d t = target - s * centre;
   transform_mesh(c.mesh, R, s, t);
+  out.rotation = R;
+  out.translation = t;
 
   if (rigged) {
     const Eigen::MatrixX3d P = motion::rest_positions(c.skeleton);

@@ -45,7 +45,11 @@ struct FittedCharacter {
   Character character;  // metres, Y up, facing +Z; weights #V by rig joints
   bool skin_from_file = false;
   bool weights_from_cache = false;
-  double scale = 1.0;           // applied (file units -> metres)
+  double scale = 1.0;  // applied (file units -> metres)
+  // The whole fit: x_fitted = scale * rotation * x_file + translation (for a cage or props
+  // modelled in the character file's frame).
+  Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d translation = Eigen::Vector3d::Zero();
   std::string up_axis, facing;  // what auto resolved to
   double read_seconds = 0, fit_seconds = 0, bind_seconds = 0;
 };
@@ -60,6 +64,9 @@ FittedCharacter fit_character(const std::filesystem::path& file,
                               const motion::Skeleton& pose_skeleton, double metres_per_unit,
                               const CharacterFitOptions& options = {},
                               const FitProgress& progress = {});
+
+// A mesh in the character file's frame (a cage modelled around it) moved as the character was.
+TriMesh to_fitted_frame(TriMesh mesh, const FittedCharacter& fit);
 
 // The cache key of a heat-weight binding: FNV-1a 64 of the mesh, the rig's rest pose and
 // hierarchy, and the options, as 16 hex digits.

@@ -233,8 +233,8 @@ DaemonConfig parse_config(const std::string& text, const std::string& file,
 
   std::map<std::string, ConfigSection> s;
   for (const char* name :
-       {"stage", "markers", "sync", "performer", "pipeline", "filter", "stretch", "surface",
-        "appearance", "render", "monitor", "osc", "vmc", "recorder", "daemon"}) {
+       {"stage", "markers", "sync", "performer", "character", "pipeline", "filter", "stretch",
+        "surface", "appearance", "render", "monitor", "osc", "vmc", "recorder", "daemon"}) {
     s.emplace(name, top.section(name));
   }
 
@@ -324,6 +324,34 @@ DaemonConfig parse_config(const std::string& text, const std::string& file,
   c.performer.step_m = pf.number("step_m", c.performer.step_m, -10.0, 10.0);
   c.performer.step_interval_s =
       pf.number("step_interval_s", c.performer.step_interval_s, 0.01, 60.0);
+
+  auto& ch = s.at("character");
+  {
+    auto& k = c.character;
+    k.file = ch.string("file", k.file);
+    require_file(ch, "file", k.file);
+    std::vector<ConfigSection::NamePair> pairs;
+    k.joint_map = ch.string_or_map("joint_map", k.joint_map, pairs);
+    k.joint_map_inline = std::move(pairs);
+    k.joint_map_line = ch.line_of("joint_map");
+    if (k.joint_map.empty() && k.joint_map_inline.empty())
+      ch.fail("joint_map", "auto, cmu, mixamo, a joint-map file or an inline mapping");
+    if (!k.joint_map.empty() && k.joint_map != "auto" && k.joint_map != "cmu" &&
+        k.joint_map != "mixamo")
+      require_file(ch, "joint_map", k.joint_map);
+    k.scale = ch.number("scale", k.scale, 0.0, 1000.0);
+    k.up_axis = ch.choice("up_axis", k.up_axis, {"auto", "y", "z", "-y", "-z", "x", "-x"});
+    k.facing = ch.choice("facing", k.facing, {"auto", "+z", "-z", "+x", "-x"});
+    k.group = ch.string("group", k.group);
+    k.heat = ch.number("heat", k.heat, 0.01, 100.0);
+    k.cage = ch.string("cage", k.cage);
+    if (k.cage.empty()) ch.fail("cage", "humanoid, box or a cage mesh file");
+    if (k.cage != "humanoid" && k.cage != "box") require_file(ch, "cage", k.cage);
+    const bool file_keys = ch.has("joint_map") || ch.has("scale") || ch.has("up_axis") ||
+                           ch.has("facing") || ch.has("group") || ch.has("heat");
+    if (k.file.empty() && file_keys)
+      ch.fail("file", "the character keys apply to a character file; none is given");
+  }
 
   auto& pl = s.at("pipeline");
   c.pipeline.queue_depth =
@@ -416,6 +444,9 @@ DaemonConfig parse_config(const std::string& text, const std::string& file,
 
   auto& d = s.at("daemon");
   c.state_directory = d.string("state_directory", c.state_directory);
+  c.cache_directory = d.string("cache_directory", c.cache_directory);
+  if (!c.cache_directory.empty() && !base_dir.empty())
+    c.cache_directory = c.resolve(c.cache_directory).string();
   c.log_level = d.string("log_level", c.log_level);
   if (std::string err; !log::check_levels(c.log_level, &err)) d.fail("log_level", err);
   // Relative to the configuration's folder, as every path key (the embedded default has none).
@@ -505,6 +536,18 @@ std::vector<std::pair<std::string, std::string>> restart_values(const DaemonConf
   add("performer.subdivisions", c.performer.subdivisions);
   add("performer.step_m", c.performer.step_m);
   add("performer.step_interval_s", c.performer.step_interval_s);
+  add("daemon.cache_directory", c.cache_directory);
+  const auto& k = c.character;
+  add("character.file", k.file);
+  nlohmann::json inline_map = nlohmann::json::object();
+  for (const auto& p : k.joint_map_inline) inline_map[p.from] = p.to;
+  add("character.joint_map", k.joint_map.empty() ? inline_map : nlohmann::json(k.joint_map));
+  add("character.scale", k.scale);
+  add("character.up_axis", k.up_axis);
+  add("character.facing", k.facing);
+  add("character.group", k.group);
+  add("character.heat", k.heat);
+  add("character.cage", k.cage);
   add("pipeline.queue_depth", c.pipeline.queue_depth);
   add("pipeline.max_skew_ms", c.pipeline.max_skew_ms);
   add("pipeline.watchdog_stall_s", c.pipeline.watchdog_stall_s);

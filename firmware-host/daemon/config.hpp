@@ -108,6 +108,21 @@ struct PerformerConfig {
   double step_interval_s = 0.5;
 };
 
+// The template character the toon figure is (paper Fig. 4): a mesh file instead of the
+// procedural performer (core/surface/character_fit.hpp).
+struct CharacterConfig {
+  std::string file;                // "" = the procedural performer
+  std::string joint_map = "auto";  // auto | cmu | mixamo | a YAML file; "" when given inline
+  std::vector<ConfigSection::NamePair> joint_map_inline;  // pose joint -> rig joint
+  std::size_t joint_map_line = 0;
+  double scale = 0.0;             // file units -> metres; 0 = the pose skeleton's height
+  std::string up_axis = "auto";   // auto | y | z | -y | -z | x | -x
+  std::string facing = "auto";    // auto | +z | -z | +x | -x
+  std::string group;              // OBJ: only this group ("body" for MakeHuman)
+  double heat = 1.0;              // heat-weight strength c (bare meshes)
+  std::string cage = "humanoid";  // humanoid | box | a cage mesh file (surface.exaggeration: cage)
+};
+
 struct PipelineConfig {
   int queue_depth = 8;            // frames per inter-stage queue (drop-oldest beyond)
   double max_skew_ms = 20.0;      // synchroniser: camera frame vs marker frame match window
@@ -187,11 +202,13 @@ struct DaemonConfig {
   std::filesystem::path base_dir;  // relative paths resolve against this
   std::string stage_name = "stage";
   std::string state_directory;  // "" = $STATE_DIRECTORY or /var/lib/toonstage
+  std::string cache_directory;  // "" = STATE/cache (heat weights of characters)
   std::string log_level = "info";
   MarkerSourceConfig markers;
   std::vector<CameraConfig> cameras;
   SyncConfig sync;
   PerformerConfig performer;
+  CharacterConfig character;
   PipelineConfig pipeline;
   SurfaceConfig surface;
   RenderConfig render;

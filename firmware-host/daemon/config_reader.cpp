@@ -113,6 +113,30 @@ std::string ConfigSection::scalar_text(const YAML::Node& n, const std::string& k
   return n.Scalar();
 }
 
+std::string ConfigSection::string_or_map(const std::string& key, const std::string& def,
+                                         std::vector<NamePair>& pairs) {
+  pairs.clear();
+  auto found = child(key, "string or mapping", "");
+  if (!found) return def;
+  const YAML::Node n = *found;
+  if (n.IsScalar()) return n.Scalar();
+  if (!n.IsMap()) {
+    throw ConfigError(
+        file_, mark_line(n, line_), dotted(key),
+        std::string("expected a string or a mapping of names, found ") + kind_name(n));
+  }
+  for (const auto& kv : n) {
+    if (!kv.first.IsScalar() || !kv.second.IsScalar() || kv.first.Scalar().empty() ||
+        kv.second.Scalar().empty()) {
+      throw ConfigError(file_, mark_line(kv.first, line_), dotted(key),
+                        "each entry is `NAME: NAME` (two non-empty names)");
+    }
+    pairs.push_back({kv.first.Scalar(), kv.second.Scalar(), mark_line(kv.first, line_)});
+  }
+  if (pairs.empty()) throw ConfigError(file_, mark_line(n, line_), dotted(key), "empty mapping");
+  return "";
+}
+
 double ConfigSection::number(const std::string& key, double def, double min, double max) {
   const std::string range = bracket(fmt_number(min), fmt_number(max));
   auto found = child(key, "number", range);

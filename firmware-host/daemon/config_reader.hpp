@@ -39,6 +39,14 @@ class ConfigSection {
                      const std::vector<std::string>& allowed);
   std::vector<std::string> string_list(const std::string& key, const std::vector<std::string>& def,
                                        std::size_t min_items, std::size_t max_items);
+  // A string, or a mapping of names to names (e.g. a joint map written inline): the mapping's
+  // pairs go to `pairs` with their lines, and "" is returned; a string comes back as it is.
+  struct NamePair {
+    std::string from, to;
+    std::size_t line = 0;
+  };
+  std::string string_or_map(const std::string& key, const std::string& def,
+                            std::vector<NamePair>& pairs);
   ConfigSection section(const std::string& key);
   // Items of a sequence of mappings (empty when absent).
   std::vector<ConfigSection> list(const std::string& key, std::size_t max_items);

@@ -24,8 +24,11 @@
 #include "core/surface/cage.hpp"
 #include "core/surface/cage_filter.hpp"
 #include "core/surface/cage_weights.hpp"
+#include "core/surface/character_fit.hpp"
 #include "core/surface/harmonic_coordinates.hpp"
+#include "core/surface/joint_map.hpp"
 #include "core/surface/mesh.hpp"
+#include "core/surface/mesh_io.hpp"
 #include "core/surface/position_retarget.hpp"
 #include "core/surface/skinning.hpp"
 #include "firmware-host/daemon/monitor_server.hpp"
@@ -196,9 +199,13 @@ struct Pipeline::Impl {
   std::unique_ptr<StylizeStage> stylize;
   std::unique_ptr<PoseOutputStage> pose_out;
   double metres_per_unit = 1.0;  // of the pose skeleton
-  // The template character (skinning, colour, render) and how the pose joints map onto it.
-  sim::Performer performer;
+  // The template character (skinning, colour, render) and how the pose joints map onto it: the
+  // procedural performer or a character file (the name is the performer's, from before files).
+  surface::Character performer;
+  surface::TriMesh cage;  // character.cage for surface.exaggeration: cage; empty = humanoid
   std::unique_ptr<surface::PositionRetarget> retarget;
+  mutable std::mutex character_mutex;
+  nlohmann::json character_status = nlohmann::json::object();  // /api/status "character"
   bool cage_exaggeration = false;  // surface.exaggeration: cage (the figure from captured joints)
   PoseJoints joints;               // what the pose messages carry (non-end joints)
   // Ingest health.
@@ -261,6 +268,101 @@ const PoseJoints& Pipeline::pose_joints() const {
   return impl_->joints;
 }
 
+// The template character of the config (character.*): the procedural performer, or a mesh file
+// fitted to the pose skeleton and mapped onto it (core/surface/character_fit.hpp, the same code
+// as `toonstage skin` and `render`). Throws with the file and what is wrong.
+struct TemplateCharacter {
+  surface::Character character;
+  surface::TriMesh cage;
+  std::vector<std::string> source_names;  // per pose joint: the rig joint it drives, or ""
+  nlohmann::json status;
+};
+
+std::filesystem::path cache_directory(const DaemonConfig& c) {
+  if (!c.cache_directory.empty()) return c.resolve(c.cache_directory);
+  if (const char* d = std::getenv("CACHE_DIRECTORY"); d && *d) return d;  // systemd's
+  if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x)
+    return std::filesystem::path(x) / "toonstage";
+  if (const char* h = std::getenv("HOME"); h && *h)
+    return std::filesystem::path(h) / ".cache" / "toonstage";
+  return {};
+}
+
+TemplateCharacter load_template_character(const DaemonConfig& config, const motion::Skeleton& pose,
+                                          double metres_per_unit) {
+  TemplateCharacter t;
+  const auto& k = config.character;
+  std::vector<std::string> names;
+  for (const auto& j : pose.joints()) names.push_back(j.name);
+  auto logger = log::get("pipeline");
+  surface::JointMap map;
+  if (!k.joint_map_inline.empty()) {
+    map.source = config.file.string() + " character.joint_map";
+    for (const auto& p : k.joint_map_inline) {
+      map.pairs.emplace_back(p.from, p.to);
+      map.lines.push_back(p.line);
+    }
+  } else if (surface::is_builtin_joint_map(k.joint_map)) {
+    map = surface::builtin_joint_map(k.joint_map);
+  } else {
+    map = surface::read_joint_map(config.resolve(k.joint_map));
+  }
+  if (k.file.empty()) {
+    sim::Performer p = sim::make_performer(performer_options(config));
+    t.character.mesh = std::move(p.mesh);
+    t.character.skeleton = std::move(p.skeleton);
+    t.character.weights = std::move(p.weights);
+    t.status = {{"source", "performer"}, {"skin", "procedural"}};
+  } else {
+    const auto file = config.resolve(k.file);
+    surface::CharacterFitOptions fo;
+    fo.scale = k.scale;
+    fo.up_axis = k.up_axis;
+    fo.facing = k.facing;
+    fo.group = k.group;
+    fo.heat.heat = k.heat;
+    fo.cache_dir = cache_directory(config);
+    int last_tenth = -1;
+    auto fit = surface::fit_character(
+        file, pose, metres_per_unit, fo, [&](double f, const std::string& what) {
+          // The log says each step once (the heat weights of a 20k-vertex mesh take seconds).
+          if (static_cast<int>(f * 10) == last_tenth) return;
+          last_tenth = static_cast<int>(f * 10);
+          logger->info("character {}: {:.0f}% {}", file.string(), 100 * f, what);
+        });
+    t.character = std::move(fit.character);
+    const std::string skin = fit.skin_from_file       ? "file"
+                             : fit.weights_from_cache ? "heat weights (cached)"
+                                                      : "heat weights";
+    t.status = {{"source", "file"},
+                {"file", file.string()},
+                {"skin", skin},
+                {"scale", fit.scale},
+                {"up_axis", fit.up_axis},
+                {"facing", fit.facing},
+                {"read_seconds", fit.read_seconds},
+                {"fit_seconds", fit.fit_seconds},
+                {"bind_seconds", fit.bind_seconds},
+                {"cache_directory", fo.cache_dir.string()}};
+    if (k.cage == "box") {
+      const auto b = surface::bounds(t.character.mesh.V);
+      t.cage = surface::make_box_cage(t.character.mesh.V, 0.02 * (b.row(1) - b.row(0)).maxCoeff(),
+                                      {4, 8, 3});
+    } else if (k.cage != "humanoid") {
+      t.cage = surface::to_fitted_frame(surface::read_mesh(config.resolve(k.cage)), fit);
+    }
+  }
+  const std::string rig_source = k.file.empty() ? "the procedural performer" : k.file;
+  const surface::JointBinding b =
+      surface::bind_joints(map, names, t.character.skeleton, rig_source);
+  t.source_names = b.pose_as_rig_names;
+  t.status["vertices"] = t.character.mesh.vertex_count();
+  t.status["rig_joints"] = t.character.skeleton.size();
+  t.status["joints_driven"] = b.mapped;
+  t.status["joints_following_parent"] = b.unmapped.size();
+  return t;
+}
+
 Status Pipeline::start() {
   auto logger = log::get("pipeline");
   if (running_) return {Status::Code::kBusy, "pipeline already running"};
@@ -306,25 +408,32 @@ Status Pipeline::start() {
   impl_->cage_exaggeration = config_.surface.exaggeration == "cage";
   impl_->surface_capture = impl_->devices->surface_source() != nullptr;
 
-  // The template character: the procedural performer (skinning, colour and render).
+  // The template character: the procedural performer or character.file (skinning, colour and
+  // render). One that cannot be used turns the toon figure off; poses, OSC and takes still flow.
   if (options_.render) {
+    nlohmann::json cs;
     try {
-      impl_->performer = sim::make_performer(performer_options(config_));
-    } catch (const std::exception& e) {
-      return refuse(Status::Code::kInternal, std::string("template character: ") + e.what());
-    }
-    std::vector<std::string> names;
-    for (const auto& j : skeleton_.joints()) names.push_back(j.name);
-    try {
+      TemplateCharacter t = load_template_character(config_, skeleton_, impl_->metres_per_unit);
+      impl_->performer = std::move(t.character);
+      impl_->cage = std::move(t.cage);
       impl_->retarget =
-          std::make_unique<surface::PositionRetarget>(impl_->performer.skeleton, names);
-    } catch (const std::invalid_argument& e) {
-      // A skeleton of other names still gives poses (SSE, OSC, takes); only the toon figure
-      // needs the template's joint names.
-      log::get("pipeline")
-          ->warn("no toon figure: the pose skeleton names none of the template's (CMU) joints");
+          std::make_unique<surface::PositionRetarget>(impl_->performer.skeleton, t.source_names);
+      cs = std::move(t.status);
+      cs["state"] = "ready";
+      logger->info("character: {} ({} vertices, skin: {}), {} of {} rig joints driven by the pose",
+                   cs.value("file", std::string("the procedural performer")),
+                   cs["vertices"].get<int>(), cs["skin"].get<std::string>(),
+                   cs["joints_driven"].get<int>(), cs["rig_joints"].get<int>());
+    } catch (const std::exception& e) {
+      cs = {{"state", "off"},
+            {"source", config_.character.file.empty() ? "performer" : "file"},
+            {"error", e.what()}};
+      if (!config_.character.file.empty()) cs["file"] = config_.resolve(config_.character.file);
+      logger->error("no toon figure (the poses go on): {}", e.what());
       options_.render = false;
     }
+    std::lock_guard lock(impl_->character_mutex);
+    impl_->character_status = std::move(cs);
   }
   logger->info(
       "stage '{}': {} at {} Hz -> {} joints ({}), lookahead {} frames, template {} vertices, {} "
@@ -649,7 +758,9 @@ void Pipeline::run_surface() {
       const auto b = surface::bounds(perf.mesh.V);
       surface::HumanoidCageOptions co;
       co.margin = 0.02 * (b.row(1) - b.row(0)).maxCoeff();
-      const surface::TriMesh cage = surface::make_humanoid_cage(perf.mesh, perf.skeleton, co);
+      const surface::TriMesh cage = impl_->cage.vertex_count() > 0
+                                        ? impl_->cage
+                                        : surface::make_humanoid_cage(perf.mesh, perf.skeleton, co);
       surface::HarmonicOptions ho;
       ho.resolution = config_.surface.cage_resolution;
       surface::HarmonicReport hr;
@@ -1117,6 +1228,10 @@ nlohmann::json Pipeline::status() const {
                      {"rejected_params", impl_->stylize->rejected_params()}};
   }
   j["surface_exaggeration"] = config_.surface.exaggeration;
+  {
+    std::lock_guard lock(impl_->character_mutex);
+    j["character"] = impl_->character_status;
+  }
   j["colour"] = {{"frames", impl_->colour_frames.load()},
                  {"deferred", impl_->colour_deferred.load()},
                  {"errors", impl_->colour_errors.load()},
