@@ -14,6 +14,8 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   # runtime test peers
   aravis-tools liblo-tools chromium systemd iproute2 procps curl ffmpeg
+  # test data: Assimp's own sample models (rigged glTF 2.0, Collada, FBX) for the character tests
+  assimp-testmodels
 )
 
 missing=()

@@ -138,17 +138,21 @@ std::vector<int> path_from_root(const motion::Skeleton& s, int j) {
   return p;
 }
 
-// Turns (about +Z through P(pivot)) and scales the subtree of `pivot` so that its point `from`
-// lands on `to`, both seen in the frontal (x, y) plane.
+// Turns and scales the subtree of `pivot` about P(pivot) so that its point `from` lands on `to`:
+// by the shortest turn (an arm: the hand may be forward of the shoulder), or with `frontal` only
+// about +Z, in the (x, y) plane (a leg: the toes keep pointing forward).
 void swing_chain(const motion::Skeleton& s, Eigen::MatrixX3d& P, int pivot,
                  const Eigen::Vector3d& from, const Eigen::Vector3d& to, double min_ratio,
-                 double max_ratio) {
+                 double max_ratio, bool frontal) {
   const Eigen::Vector3d c = P.row(pivot).transpose();
-  const Eigen::Vector2d a = (from - c).head<2>(), b = (to - c).head<2>();
+  Eigen::Vector3d a = from - c, b = to - c;
+  if (frontal) {
+    a.z() = 0;
+    b.z() = 0;
+  }
   if (a.norm() < 1e-6 || b.norm() < 1e-6) return;
-  const double angle = std::atan2(b.y(), b.x()) - std::atan2(a.y(), a.x());
   const double ratio = std::clamp(b.norm() / a.norm(), min_ratio, max_ratio);
-  const Eigen::Matrix3d R = Eigen::AngleAxisd(angle, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const Eigen::Matrix3d R = Eigen::Quaterniond::FromTwoVectors(a, b).toRotationMatrix();
   for (int j : subtree(s, pivot)) {
     const Eigen::Vector3d p = P.row(j).transpose();
     P.row(j) = (c + ratio * (R * (p - c))).transpose();
@@ -178,6 +182,67 @@ void fit_upper_body(const motion::Skeleton& s, Eigen::MatrixX3d& P, const TriMes
     for (int j : sub) high = std::max(high, P(j, 1));
     if (high < root_y + 0.1 * H) continue;  // a leg
     for (int j : sub) P(j, 1) = root_y + f * (P(j, 1) - root_y);
+    // The spine (the joints near the middle) into the middle of the torso front to back; the
+    // joints above follow.
+    const double root_x = P(0, 0);
+    for (int j : sub) {
+      if (std::abs(P(j, 0) - root_x) > 0.03 * H) continue;
+      double z = 0;
+      int n = 0;
+      for (Eigen::Index i = 0; i < mesh.V.rows(); ++i) {
+        if (std::abs(mesh.V(i, 1) - P(j, 1)) < 0.01 * H &&
+            std::abs(mesh.V(i, 0) - root_x) < 0.1 * H) {
+          z += mesh.V(i, 2);
+          ++n;
+        }
+      }
+      if (n < 8) continue;
+      const double dz = z / n - P(j, 2);
+      for (int c2 : subtree(s, j)) P(c2, 2) += dz;
+    }
+  }
+}
+
+// Moves each joint below `pivot` (elbow, wrist, knee, ankle, ...) across its bone into the
+// middle of the limb around it: the centroid of the mesh's cross-section (the ring of vertices
+// in a thin slab across the bone, on the limb's side, nearest the joint). The subtree moves
+// along, so a bent A-pose arm is followed segment by segment.
+void centre_chain(const motion::Skeleton& s, Eigen::MatrixX3d& P, int pivot, const TriMesh& mesh,
+                  int side, double root_x, double H) {
+  const std::vector<int> chain = subtree(s, pivot);
+  for (std::size_t k = 1; k < chain.size(); ++k) {
+    const int j = chain[k], parent = s.joint(j).parent;
+    Eigen::Vector3d d = (P.row(j) - P.row(parent)).transpose();
+    if (d.norm() < 0.02 * H) continue;  // a joint at its parent's place (finger bases, thumbs)
+    d.normalize();
+    const Eigen::Vector3d p = P.row(j).transpose();
+    std::vector<Eigen::Index> slab;
+    Eigen::Index nearest = -1;
+    double best = 1e300;
+    for (Eigen::Index i = 0; i < mesh.V.rows(); ++i) {
+      const Eigen::Vector3d v = mesh.V.row(i).transpose();
+      if (side * (v.x() - root_x) <= 0) continue;
+      const Eigen::Vector3d r = v - p;
+      if (std::abs(r.dot(d)) > 0.012 * H || r.norm() > 0.08 * H) continue;
+      slab.push_back(i);
+      if (r.norm() < best) {
+        best = r.norm();
+        nearest = i;
+      }
+    }
+    if (slab.size() < 8) continue;
+    // The ring the nearest vertex is on: a limb is at most ~0.07 H across (a knee).
+    Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+    int n = 0;
+    for (const Eigen::Index i : slab) {
+      if ((mesh.V.row(i) - mesh.V.row(nearest)).norm() > 0.07 * H) continue;
+      centre += mesh.V.row(i).transpose();
+      ++n;
+    }
+    if (n < 8) continue;
+    Eigen::Vector3d delta = centre / n - p;
+    delta -= delta.dot(d) * d;  // across the bone only: the fit set the lengths
+    for (const int c : subtree(s, j)) P.row(c) += delta.transpose();
   }
 }
 
@@ -213,7 +278,8 @@ Eigen::MatrixX3d fit_limbs(const motion::Skeleton& s, Eigen::MatrixX3d P, const 
       }
       if (best >= 0 && lateral(mesh.V.row(best).transpose(), side) > 0.1 * H) {
         swing_chain(s, P, arm_pivot, P.row(hand).transpose(), mesh.V.row(best).transpose(), 0.7,
-                    1.4);
+                    1.4, false);
+        centre_chain(s, P, arm_pivot, mesh, side, root.x(), H);
       }
     }
     // Leg: its lowest joint to the centre of the mesh's sole on that side.
@@ -236,7 +302,8 @@ Eigen::MatrixX3d fit_limbs(const motion::Skeleton& s, Eigen::MatrixX3d P, const 
     if (n == 0) continue;
     sole /= n;
     sole.y() = std::max(sole.y(), P(foot, 1));  // the joint stays as high above the sole
-    swing_chain(s, P, leg_pivot, P.row(foot).transpose(), sole, 0.8, 1.25);
+    swing_chain(s, P, leg_pivot, P.row(foot).transpose(), sole, 0.8, 1.25, true);
+    centre_chain(s, P, leg_pivot, mesh, side, root.x(), H);
   }
   return P;
 }
@@ -415,7 +482,25 @@ FittedCharacter fit_character(const std::filesystem::path& file, const motion::S
     s = pose_height / mesh_height;
   }
   out.scale = s;
-  const Eigen::Vector3d centre(0.5 * (ub(0, 0) + ub(1, 0)), ub(0, 1), 0.5 * (ub(0, 2) + ub(1, 2)));
+  // Horizontally the middle of the body at the root's height (the pelvis), not of the bounds:
+  // feet and hands reach forward.
+  Eigen::Vector3d centre(0.5 * (ub(0, 0) + ub(1, 0)), ub(0, 1), 0.5 * (ub(0, 2) + ub(1, 2)));
+  {
+    const double root_frac =
+        pose_height > 0 ? (pose_rest(0, 1) - pose_rest.col(1).minCoeff()) / pose_height : 0.5;
+    const double y = ub(0, 1) + root_frac * mesh_height;
+    Eigen::Vector2d sum = Eigen::Vector2d::Zero();
+    int n = 0;
+    for (Eigen::Index i = 0; i < upright.rows(); ++i) {
+      if (std::abs(upright(i, 1) - y) > 0.03 * mesh_height) continue;
+      sum += Eigen::Vector2d(upright(i, 0), upright(i, 2));
+      ++n;
+    }
+    if (n >= 8 && !rigged) {
+      centre.x() = sum.x() / n;
+      centre.z() = sum.y() / n;
+    }
+  }
   const Eigen::Vector3d target(pose_rest(0, 0), pose_rest.col(1).minCoeff(), pose_rest(0, 2));
   const Eigen::Vector3d t = target - s * centre;
   transform_mesh(c.mesh, R, s, t);

@@ -37,3 +37,13 @@ if(TARGET toonstage)
                    "${PROJECT_SOURCE_DIR}" "${CMAKE_CURRENT_BINARY_DIR}/cli-smoke")
   set_tests_properties(surface.cli_smoke PROPERTIES LABELS "data" SKIP_RETURN_CODE 77 TIMEOUT 120)
 endif()
+# Characters from files: joint maps, the MakeHuman fit (tests/data) and Assimp's own sample rigs
+# (glTF 2.0, FBX, Collada), read from the Debian package where it installs them.
+toonstage_test(toonstage_character_tests
+  SOURCES character_test.cpp
+  DEPS toonstage_core_surface toonstage_sim_performer
+  LABELS unit data)
+if(NOT EXISTS "/usr/share/assimp/models/glTF2/simple_skin/simple_skin.gltf")
+  message(WARNING "toonstage_character_tests read Assimp's sample models: install the Debian "
+                  "package 'assimp-testmodels' (scripts/install-deps.sh); they fail without it")
+endif()
