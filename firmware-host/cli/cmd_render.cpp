@@ -1,5 +1,7 @@
 // toonstage render: toon frames (paper §4.2) of a mesh or a mesh sequence, from a calibrated
 // stage camera or an automatic virtual camera, optionally over that camera's live frame.
+// With --clip the input is a character (`performer` or any mesh file, as for `toonstage skin`
+// and the daemon's character:), posed at --frame of the BVH clip through --joint-map.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -14,12 +16,15 @@
 #include "core/appearance/camera.hpp"
 #include "core/appearance/colour_io.hpp"
 #include "core/common/error.hpp"
+#include "core/motion/bvh.hpp"
 #include "core/render/frame_encode.hpp"
 #include "core/render/toon_map.hpp"
 #include "core/render/toon_renderer.hpp"
+#include "core/surface/character_fit.hpp"
 #include "core/surface/mesh.hpp"
 #include "core/surface/mesh_io.hpp"
 #include "firmware-host/cli/command.hpp"
+#include "sim/performer/performer.hpp"
 
 namespace fs = std::filesystem;
 namespace ta = toonstage::appearance;
@@ -43,6 +48,10 @@ struct Options {
   int width = 0, height = 0;
   int jpeg_quality = 90;
   double fov = 35.0;
+  // --clip: pose the character INPUT at --frame of this BVH clip.
+  std::string clip, joint_map = "auto", up_axis = "auto", facing = "auto", group, cache;
+  int frame = 0;
+  double character_scale = 0.0;
   // The toon-only flags the user gave (refused in colour mode, which has no toon shading).
   std::vector<std::string> toon_flags_given;
 };
@@ -64,6 +73,40 @@ ta::Camera auto_camera(const ts::TriMesh& mesh, int w, int h, double fov_deg) {
                              {centre.x(), centre.y(), centre.z()});
 }
 
+// The character (`performer` or a file, fitted as the daemon and `skin` fit it) skinned at frame
+// o.frame of the clip.
+ts::TriMesh pose_character(const Options& o) {
+  const auto clip = toonstage::motion::read_bvh(o.clip);
+  if (o.frame < 0 || o.frame >= clip.frame_count()) {
+    throw toonstage::Error("--frame " + std::to_string(o.frame) + ": " + o.clip +
+                           " has frames 0.." + std::to_string(clip.frame_count() - 1));
+  }
+  ts::Character ch;
+  if (o.input == "performer") {
+    auto p = toonstage::sim::make_performer();
+    ch.mesh = std::move(p.mesh);
+    ch.skeleton = std::move(p.skeleton);
+    ch.weights = std::move(p.weights);
+  } else {
+    ts::CharacterFitOptions fo;
+    fo.scale = o.character_scale;
+    fo.up_axis = o.up_axis;
+    fo.facing = o.facing;
+    fo.group = o.group;
+    fo.cache_dir = o.cache;
+    ch = ts::fit_character(o.input, clip.skeleton, ts::guess_metres_per_unit(clip.skeleton), fo)
+             .character;
+  }
+  const auto on_rig = ts::clip_on_character(clip, ch.skeleton, ts::load_joint_map(o.joint_map), {},
+                                            nullptr, nullptr, o.input);
+  ts::Skinner skinner(ch.skeleton, ch.mesh.V, ch.weights);
+  skinner.pose_from_frame(on_rig.frame(o.frame));
+  ts::TriMesh m = ch.mesh;
+  skinner.skin(m.V);
+  m.N = ts::vertex_normals(m.V, m.F);
+  return m;
+}
+
 int run(const Options& o) {
   if (o.output.empty()) throw toonstage::Error("-o OUT.png|OUT.jpg|DIR is required");
   if (o.width < 0 || o.height < 0 || o.width > 8192 || o.height > 8192)
@@ -74,17 +117,23 @@ int run(const Options& o) {
                            "colours unshaded (drop the flag or use --mode toon)");
   }
 
-  // Frames: one mesh file, or a folder of OBJ/PLY frames.
-  const bool sequence = fs::is_directory(o.input);
+  // Frames: one mesh file, a folder of OBJ/PLY frames, or (--clip) a character posed by a clip.
+  const bool posed = !o.clip.empty();
+  const bool sequence = !posed && fs::is_directory(o.input);
   std::unique_ptr<ts::MeshSequenceReader> seq;
   int frames = 1;
   if (sequence) {
     seq = std::make_unique<ts::MeshSequenceReader>(o.input);
     frames = seq->frame_count();
-  } else if (!fs::exists(o.input)) {
+  } else if (o.input != "performer" && !fs::exists(o.input)) {
     throw toonstage::Error("no such mesh file or folder: " + o.input);
   }
-  auto load = [&](int i) { return sequence ? seq->read(i) : ts::read_mesh(o.input); };
+  ts::TriMesh posed_mesh;
+  if (posed) posed_mesh = pose_character(o);
+  auto load = [&](int i) {
+    if (posed) return posed_mesh;
+    return sequence ? seq->read(i) : ts::read_mesh(o.input);
+  };
   ts::TriMesh first = load(0);
 
   Eigen::MatrixXf colours;
@@ -151,8 +200,30 @@ toonstage::cli::CommandRegistrar reg(
     "render", "Render toon (or photo-real) frames of a mesh or mesh sequence to PNG/JPEG",
     [](CLI::App& sub) -> toonstage::cli::Runner {
       auto o = std::make_shared<Options>();
-      sub.add_option("MESH", o->input, "Mesh file (OBJ, PLY, glTF...) or folder of OBJ/PLY frames")
+      sub.add_option("MESH", o->input,
+                     "Mesh file (OBJ, PLY, glTF...) or folder of OBJ/PLY frames; with --clip a "
+                     "character: `performer` or a mesh file (rigged, or bare: fitted and bound "
+                     "with heat weights)")
           ->required();
+      sub.add_option("--clip", o->clip, "BVH clip that poses the character MESH (see --frame)")
+          ->check(CLI::ExistingFile);
+      sub.add_option("--frame", o->frame, "--clip: the clip's frame (0-based)")
+          ->capture_default_str()
+          ->check(CLI::NonNegativeNumber);
+      sub.add_option("--joint-map", o->joint_map,
+                     "--clip: clip joint -> rig joint: a YAML mapping file, or auto, cmu, mixamo")
+          ->capture_default_str();
+      sub.add_option("--up-axis", o->up_axis, "--clip: the character file's up axis")
+          ->capture_default_str()
+          ->check(CLI::IsMember({"auto", "y", "z", "-y", "-z", "x", "-x"}));
+      sub.add_option("--facing", o->facing, "--clip: where the upright character faces")
+          ->capture_default_str()
+          ->check(CLI::IsMember({"auto", "+z", "-z", "+x", "-x"}));
+      sub.add_option("--group", o->group, "--clip: OBJ group of the character (MakeHuman: body)");
+      sub.add_option("--character-scale", o->character_scale,
+                     "--clip: character units -> metres (default: fitted to the clip's height)")
+          ->check(CLI::NonNegativeNumber);
+      sub.add_option("--cache", o->cache, "--clip: heat-weight cache folder (default: none)");
       sub.add_option("--colors,--colours", o->colours,
                      "Per-vertex colours: text 'r g b' lines (linear RGB) or a coloured mesh");
       sub.add_option("--camera", o->camera,
