@@ -297,7 +297,7 @@ TemplateCharacter load_template_character(const DaemonConfig& config, const moti
   auto logger = log::get("pipeline");
   surface::JointMap map;
   if (!k.joint_map_inline.empty()) {
-    map.source = config.file.string() + " character.joint_map";
+    map.source = config.file.string();  // the lines are the config's
     for (const auto& p : k.joint_map_inline) {
       map.pairs.emplace_back(p.from, p.to);
       map.lines.push_back(p.line);
