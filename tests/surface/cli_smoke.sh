@@ -14,7 +14,24 @@ rm -rf "$work" && mkdir -p "$work"
 "$toonstage" skin performer "$bvh" -o "$work/seq" --vertices 1200 --every 8 --frames 20 \
   --write-rest "$work/rest.ply" --write-cage "$work/cage.obj" | tee "$work/skin.txt"
 test "$(ls "$work/seq"/*.ply | wc -l)" -eq 20
-grep -q "31 joints matched" "$work/skin.txt"
+grep -q "31 rig joints driven" "$work/skin.txt"
+# A bare mesh (MakeHuman) fitted and bound with heat weights, cached; rendered posed by the clip.
+mh="${TOONSTAGE_SHARED_DATA:-$src/tests/data}/mesh/makehuman_base.obj"
+"$toonstage" skin "$mh" "$bvh" --group body -o "$work/mh" --start 200 --frames 1 \
+  --cache "$work/heat" | tee "$work/mh.txt"
+grep -q "13380 vertices" "$work/mh.txt" && grep -q "heat weights, up y, facing +z" "$work/mh.txt"
+test -f "$work/mh/frame_000200.ply"
+"$toonstage" skin "$mh" "$bvh" --group body -o "$work/mh" --start 200 --frames 1 \
+  --cache "$work/heat" | grep -q "heat weights (cached)"
+"$toonstage" render "$mh" --group body --clip "$bvh" --frame 200 --cache "$work/heat" \
+  --width 320 --height 240 -o "$work/mh.png"
+test -s "$work/mh.png"
+# A joint map that names a joint the rig lacks: the error names the map file, line and joint.
+printf 'Hips: Hips\nLeftUpLeg: thigh_l\n' > "$work/map.yaml"
+if "$toonstage" skin performer "$bvh" -o "$work/bad" --joint-map "$work/map.yaml" 2> "$work/err.txt"; then
+  echo "expected an unknown rig joint to be refused"; exit 1
+fi
+grep -q "map.yaml:2: rig joint 'thigh_l' is not in the skeleton of performer" "$work/err.txt"
 # Frames are numbered by the clip's frame (every 8th from 0), and sequence.json says the rate.
 test -f "$work/seq/frame_000152.ply"
 grep -q '"rate_hz": 15' "$work/seq/sequence.json"
