@@ -144,3 +144,29 @@ TEST(CharacterE2E, AnUnknownNameInTheJointMapIsReported) {
   EXPECT_NE(error.find("stage.yaml"), std::string::npos) << error;  // the map's file and line
   EXPECT_NE(error.find("'pelvis'"), std::string::npos) << error;
 }
+
+TEST(CharacterE2E, CheckConfigNamesTheBadCharacterKey) {
+  test::TempDir dir("toonstage-character-e2e");
+  struct Case {
+    std::string body, expected;
+  } cases[] = {
+      {"  file: missing.glb\n", "key 'character.file': no such file"},
+      {"  file: " + (dir.path() / "stage.yaml").string() + "\n  joint_map: [Hips, Spine]\n",
+       "key 'character.joint_map': expected a string or a mapping of names, found a list"},
+      {"  file: " + (dir.path() / "stage.yaml").string() + "\n  joint_map: nope.yaml\n",
+       "key 'character.joint_map': no such file"},
+      {"  up_axis: z\n", "key 'character.file': the character keys apply to a character file"},
+      {"  file: " + (dir.path() / "stage.yaml").string() + "\n  up_axis: w\n",
+       "key 'character.up_axis'"},
+  };
+  for (const auto& c : cases) {
+    const fs::path cfg = dir.path() / "stage.yaml";
+    std::ofstream(cfg) << "stage: {name: e2e-character}\ncharacter:\n" << c.body;
+    Child child({TOONSTAGED_BIN, "--check-config", "--config", cfg.string(), "--allow-root"},
+                dir.path() / "check.log");
+    const auto rc = child.wait(20s);
+    ASSERT_TRUE(rc.has_value());
+    EXPECT_NE(*rc, 0) << c.body;
+    EXPECT_NE(child.log().find(c.expected), std::string::npos) << child.log();
+  }
+}
