@@ -1,6 +1,7 @@
 #include "firmware-host/daemon/config.hpp"
 
 #include "core/common/log.hpp"
+#include "core/surface/joint_map.hpp"
 #include "firmware-host/daemon/auth.hpp"
 
 #include <algorithm>
@@ -336,9 +337,17 @@ DaemonConfig parse_config(const std::string& text, const std::string& file,
     k.joint_map_line = ch.line_of("joint_map");
     if (k.joint_map.empty() && k.joint_map_inline.empty())
       ch.fail("joint_map", "auto, cmu, mixamo, a joint-map file or an inline mapping");
-    if (!k.joint_map.empty() && k.joint_map != "auto" && k.joint_map != "cmu" &&
-        k.joint_map != "mixamo")
+    if (!k.joint_map.empty() && !surface::is_builtin_joint_map(k.joint_map)) {
       require_file(ch, "joint_map", k.joint_map);
+      // Its syntax is checked now (its names only against the skeletons, at start).
+      if (!base_dir.empty()) {
+        try {
+          (void)surface::read_joint_map(c.resolve(k.joint_map));
+        } catch (const Error& e) {
+          ch.fail("joint_map", e.what());
+        }
+      }
+    }
     k.scale = ch.number("scale", k.scale, 0.0, 1000.0);
     k.up_axis = ch.choice("up_axis", k.up_axis, {"auto", "y", "z", "-y", "-z", "x", "-x"});
     k.facing = ch.choice("facing", k.facing, {"auto", "+z", "-z", "+x", "-x"});

@@ -159,7 +159,13 @@ TEST(CharacterE2E, CheckConfigNamesTheBadCharacterKey) {
       {"  file: " + (dir.path() / "stage.yaml").string() + "\n  up_axis: w\n",
        "key 'character.up_axis'"},
   };
-  for (const auto& c : cases) {
+  std::ofstream(dir.path() / "twice.yaml") << "Hips: pelvis\nSpine: pelvis\n";
+  const Case bad_map{"  file: " + (dir.path() / "stage.yaml").string() +
+                         "\n  joint_map: " + (dir.path() / "twice.yaml").string() + "\n",
+                     "twice.yaml:2: rig joint 'pelvis' is driven by two pose joints"};
+  std::vector<Case> all(std::begin(cases), std::end(cases));
+  all.push_back(bad_map);
+  for (const auto& c : all) {
     const fs::path cfg = dir.path() / "stage.yaml";
     std::ofstream(cfg) << "stage: {name: e2e-character}\ncharacter:\n" << c.body;
     Child child({TOONSTAGED_BIN, "--check-config", "--config", cfg.string(), "--allow-root"},
