@@ -356,8 +356,9 @@ DaemonConfig parse_config(const std::string& text, const std::string& file,
     k.cage = ch.string("cage", k.cage);
     if (k.cage.empty()) ch.fail("cage", "humanoid, box or a cage mesh file");
     if (k.cage != "humanoid" && k.cage != "box") require_file(ch, "cage", k.cage);
-    const bool file_keys = ch.has("joint_map") || ch.has("scale") || ch.has("up_axis") ||
-                           ch.has("facing") || ch.has("group") || ch.has("heat");
+    // The performer takes a joint map and a cage; the fit keys need a file.
+    const bool file_keys = ch.has("scale") || ch.has("up_axis") || ch.has("facing") ||
+                           ch.has("group") || ch.has("heat");
     if (k.file.empty() && file_keys)
       ch.fail("file", "the character keys apply to a character file; none is given");
   }

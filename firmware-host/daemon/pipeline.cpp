@@ -268,6 +268,8 @@ const PoseJoints& Pipeline::pose_joints() const {
   return impl_->joints;
 }
 
+namespace {
+
 // The template character of the config (character.*): the procedural performer, or a mesh file
 // fitted to the pose skeleton and mapped onto it (core/surface/character_fit.hpp, the same code
 // as `toonstage skin` and `render`). Throws with the file and what is wrong.
@@ -296,6 +298,7 @@ TemplateCharacter load_template_character(const DaemonConfig& config, const moti
   for (const auto& j : pose.joints()) names.push_back(j.name);
   auto logger = log::get("pipeline");
   surface::JointMap map;
+  surface::FittedCharacter fitted;  // the file's fit (identity for the performer: metres already)
   if (!k.joint_map_inline.empty()) {
     map.source = config.file.string();  // the lines are the config's
     for (const auto& p : k.joint_map_inline) {
@@ -330,7 +333,6 @@ TemplateCharacter load_template_character(const DaemonConfig& config, const moti
           last_tenth = static_cast<int>(f * 10);
           logger->info("character {}: {:.0f}% {}", file.string(), 100 * f, what);
         });
-    t.character = std::move(fit.character);
     const std::string skin = fit.skin_from_file       ? "file"
                              : fit.weights_from_cache ? "heat weights (cached)"
                                                       : "heat weights";
@@ -344,13 +346,16 @@ TemplateCharacter load_template_character(const DaemonConfig& config, const moti
                 {"fit_seconds", fit.fit_seconds},
                 {"bind_seconds", fit.bind_seconds},
                 {"cache_directory", fo.cache_dir.string()}};
-    if (k.cage == "box") {
-      const auto b = surface::bounds(t.character.mesh.V);
-      t.cage = surface::make_box_cage(t.character.mesh.V, 0.02 * (b.row(1) - b.row(0)).maxCoeff(),
-                                      {4, 8, 3});
-    } else if (k.cage != "humanoid") {
-      t.cage = surface::to_fitted_frame(surface::read_mesh(config.resolve(k.cage)), fit);
-    }
+    t.character = std::move(fit.character);
+    fitted = std::move(fit);
+  }
+  // The cage filter's cage, when not the humanoid one fitted in ts-surface.
+  if (k.cage == "box") {
+    const auto b = surface::bounds(t.character.mesh.V);
+    t.cage = surface::make_box_cage(t.character.mesh.V, 0.02 * (b.row(1) - b.row(0)).maxCoeff(),
+                                    {4, 8, 3});
+  } else if (k.cage != "humanoid") {
+    t.cage = surface::to_fitted_frame(surface::read_mesh(config.resolve(k.cage)), fitted);
   }
   const std::string rig_source = k.file.empty() ? "the procedural performer" : k.file;
   const surface::JointBinding b =
@@ -362,6 +367,8 @@ TemplateCharacter load_template_character(const DaemonConfig& config, const moti
   t.status["joints_following_parent"] = b.unmapped.size();
   return t;
 }
+
+}  // namespace
 
 Status Pipeline::start() {
   auto logger = log::get("pipeline");
