@@ -46,3 +46,13 @@ toonstage_test(toonstage_leg_separation_tests
   SOURCES leg_separation_test.cpp
   DEPS toonstage_host toonstage_core_surface toonstage_sim_performer
   LABELS unit)
+# Characters from files: joint maps, the MakeHuman fit (tests/data) and Assimp's own sample rigs
+# (glTF 2.0, FBX, Collada), read from the Debian package where it installs them.
+toonstage_test(toonstage_character_tests
+  SOURCES character_test.cpp
+  DEPS toonstage_core_surface toonstage_sim_performer
+  LABELS unit data)
+if(NOT EXISTS "/usr/share/assimp/models/glTF2/simple_skin/simple_skin.gltf")
+  message(WARNING "toonstage_character_tests read Assimp's sample models: install the Debian "
+                  "package 'assimp-testmodels' (scripts/install-deps.sh); they fail without it")
+endif()
