@@ -48,14 +48,17 @@ TEST(ConcurrentRender, ManyRenderersOnManyThreadsKeepTheirOwnResults) {
     }
   }
   std::atomic<bool> go{false};
-  std::atomic<int> mismatches{0}, frames{0};
-  const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(1500);
+  std::atomic<int> ready{0}, mismatches{0}, frames{0};
+  // Set once every renderer exists: creating one takes seconds under TSan, which used up a
+  // window counted from before (no frame rendered, the test failed).
+  std::chrono::steady_clock::time_point until;
   std::vector<std::thread> threads;
   for (int i = 0; i < kThreads; ++i) {
     threads.emplace_back([&, i] {
       // Created and destroyed on this thread while the others render (context set-up and
       // teardown are serialised with their GL work too).
       tr::ToonRenderer r(kW, kH);
+      ++ready;
       while (!go.load()) std::this_thread::yield();
       while (std::chrono::steady_clock::now() < until) {
         // VBO upload + read-back; texture upload + two passes + read-back; float read-back.
@@ -68,7 +71,9 @@ TEST(ConcurrentRender, ManyRenderersOnManyThreadsKeepTheirOwnResults) {
       }
     });
   }
-  go = true;
+  while (ready.load() < kThreads) std::this_thread::yield();
+  until = std::chrono::steady_clock::now() + std::chrono::milliseconds(1500);
+  go = true;  // publishes `until` to the threads
   for (auto& t : threads) t.join();
   EXPECT_EQ(mismatches.load(), 0);
   EXPECT_GT(frames.load(), kThreads * 3);
