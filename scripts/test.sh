@@ -4,12 +4,14 @@
 #   2. Release build, the whole CTest suite (unit, sim, network, browser, data, e2e), then the
 #      90 s soak of the daemon with faults injected (scripts/soak.sh);
 #   3. ASan+UBSan build, the unit tests of the parsers and numeric core under the sanitizers;
-#   4. (hardening) a 20 s libFuzzer smoke of every fuzz target (scripts/fuzz.sh, clang build in
-#      build/fuzz). Opt-in: TOONSTAGE_TSAN=1 a ThreadSanitizer build of the threaded
-#      pipeline/driver tests (a third sanitizer build does not fit the 40-minute CI budget on 2
-#      cores beside the others; it has not had a clean run yet, see docs/performance.md).
+#   4. (hardening) ThreadSanitizer: the threaded unit/sim tests of the drivers, simulator and
+#      renderer in every run (build/tsan); opt-in, TOONSTAGE_TSAN=1, also the daemon, monitor and
+#      e2e tests with a TSan toonstaged (build/tsan-e2e: the whole host does not fit the
+#      40-minute CI budget on 2 cores beside the others). Then a 20 s libFuzzer smoke of every
+#      fuzz target (scripts/fuzz.sh, clang build in build/fuzz).
 # Environment: TOONSTAGE_JOBS (default: nproc), TOONSTAGE_SKIP_SANITIZERS=1 to skip step 3,
-# TOONSTAGE_SKIP_FUZZ=1 to skip the fuzz smoke, TOONSTAGE_SKIP_SOAK=1, TOONSTAGE_TSAN=1.
+# TOONSTAGE_SKIP_TSAN=1 to skip the every-run TSan tests, TOONSTAGE_TSAN=1 to add the e2e ones,
+# TOONSTAGE_SKIP_FUZZ=1 to skip the fuzz smoke, TOONSTAGE_SKIP_SOAK=1.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 jobs=${TOONSTAGE_JOBS:-$(nproc)}
@@ -46,29 +48,47 @@ if [ "${TOONSTAGE_SKIP_SANITIZERS:-0}" != 1 ]; then
 fi
 
 # --- hardening (issue 8): TSan and the fuzz smoke. Owner: hardening.
-if [ "${TOONSTAGE_TSAN:-0}" = 1 ]; then
-  # Only the test binaries that run threads (hub session + emulator, daemon queues, monitor,
-  # recorder, pipeline end to end): a whole-tree TSan build and run would not fit the CI budget.
-  # Targets not in the tree yet are skipped; their tests' _NOT_BUILT placeholders are excluded.
-  echo "== ThreadSanitizer build (threaded pipeline and driver tests)"
-  cmake -S . -B build/tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DTOONSTAGE_TSAN=ON \
+# ThreadSanitizer on two schedules (docs/performance.md, Sanitizers: what each costs).
+#  - every run, build/tsan: the threaded tests whose libraries are small: the GL lock and
+#    llvmpipe (render concurrency), the hub emulator and marker playback threads, the sim and
+#    V4L2 camera threads, the sync line, the surface playback, the synchroniser.
+#  - opt-in, TOONSTAGE_TSAN=1, build/tsan-e2e: the daemon's (recorder, queues), the monitor's and
+#    the e2e tests with a TSan toonstaged. They link the whole host library: that build alone is
+#    past the CI budget on 2 cores beside the others.
+# Separate trees, so neither schedule runs test binaries the other left behind. Targets not in
+# the tree yet are skipped; their tests' _NOT_BUILT placeholders are excluded.
+# A report is a bug until a comment in tests/tsan.supp says why it is not (only uninstrumented
+# libraries are listed there); second_deadlock_stack=1 is needed by its MCJIT entry.
+# TOONSTAGE_E2E_NO_TIMING: the e2e tests look for races here, not for real-time figures
+# (TSAN_OPTIONS reaches the toonstaged they start).
+# Not TSan tests: the layering and install checks (run by the release suite) and latency.smoke
+# (a timing benchmark whose tools are not built here).
+tsan_step() {  # tsan_step BUILD_DIR TARGET...
+  local dir=$1 t have targets=()
+  shift
+  cmake -S . -B "$dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DTOONSTAGE_TSAN=ON \
         -DTOONSTAGE_BUILD_BENCHMARKS=OFF >/dev/null
-  have=$(cmake --build build/tsan --target help | sed -n 's/^\([A-Za-z0-9_]*\): .*/\1/p')
-  tsan_targets=()
-  for t in toonstage_sim_tests toonstage_drivers_tests toonstage_daemon_tests \
-           toonstage_monitor_tests toonstage_stage_tests toonstage_e2e_tests; do
-    if grep -qx "$t" <<<"$have"; then tsan_targets+=("$t"); fi
+  have=$(cmake --build "$dir" --target help | sed -n 's/^\([A-Za-z0-9_]*\): .*/\1/p')
+  for t in "$@"; do
+    if grep -qx "$t" <<<"$have"; then targets+=("$t"); fi
   done
-  cmake --build build/tsan -j "$jobs" --target "${tsan_targets[@]}"
-  echo "== tests (TSan: ${tsan_targets[*]})"
-  # A report is a bug until a comment in tests/tsan.supp says why it is not (only uninstrumented
-  # libraries are listed there). latency.smoke is a timing benchmark whose tools are not built
-  # here. TSAN_OPTIONS reaches the toonstaged the e2e tests start.
-  # TOONSTAGE_E2E_NO_TIMING: the e2e tests look for races here, not for real-time figures.
+  echo "== ThreadSanitizer build ($dir: ${targets[*]})"
+  cmake --build "$dir" -j "$jobs" --target "${targets[@]}"
+  echo "== tests (TSan, $dir)"
   TOONSTAGE_E2E_NO_TIMING=1 \
   TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$PWD/tests/tsan.supp" \
-    ctest --test-dir build/tsan -L 'unit|sim|network' -E '_NOT_BUILT|^latency[.]smoke$' \
+    ctest --test-dir "$dir" -L 'unit|sim|network' \
+          -E '_NOT_BUILT|^latency[.]smoke$|^layering[.]|^install[.]' \
           --output-on-failure -j "$jobs" --timeout 900
+}
+if [ "${TOONSTAGE_SKIP_TSAN:-0}" != 1 ]; then
+  tsan_step build/tsan toonstage_render_concurrency_tests toonstage_sim_tests \
+            toonstage_drivers_tests toonstage_marker_contract_tests \
+            toonstage_camera_contract_tests toonstage_sync_tests \
+            toonstage_surface_source_tests toonstage_stage_tests
+fi
+if [ "${TOONSTAGE_TSAN:-0}" = 1 ]; then
+  tsan_step build/tsan-e2e toonstage_daemon_tests toonstage_monitor_tests toonstage_e2e_tests
 fi
 if [ "${TOONSTAGE_SKIP_FUZZ:-0}" != 1 ]; then
   echo "== fuzz smoke (20 s per target)"
