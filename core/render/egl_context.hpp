@@ -18,6 +18,11 @@
 // segfault in swrast_dri.so). llvmpipe rasterises the scenes of all contexts on one shared set
 // of threads anyway, so the lock costs little parallelism. Keep the current span short (bind,
 // issue the GL calls, release) and never let a thread exit with a context current.
+//
+// Lock order: the GL lock is outermost. Mesa, and LLVM's JIT compiling shaders inside our GL
+// calls, take their own mutexes under it and never call back into toonstage, so no thread can
+// wait for it while holding one of theirs. Do not take it from a callback a driver calls (e.g.
+// a GL debug callback), nor while holding a lock a GL-calling thread may want.
 #include <string>
 
 namespace toonstage::render {
