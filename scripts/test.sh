@@ -62,9 +62,12 @@ fi
 # TOONSTAGE_E2E_NO_TIMING: the e2e tests look for races here, not for real-time figures
 # (TSAN_OPTIONS reaches the toonstaged they start).
 # Not TSan tests: the layering and install checks (run by the release suite) and latency.smoke
-# (a timing benchmark whose tools are not built here).
+# (a timing benchmark whose tools are not built here). Three V4L2 tests count exact drops and
+# sequence gaps of a fake device streaming in real time: under TSan's slowdown the reader falls
+# behind and they fail on counts, with no report (their threads still run in the other V4L2 tests).
 tsan_step() {  # tsan_step BUILD_DIR TARGET...
-  local dir=$1 t have targets=()
+  local dir=$1 t have targets=() skip='_NOT_BUILT|^latency[.]smoke$|^layering[.]|^install[.]'
+  skip+='|^V4l2Camera[.](CountsDriverDrops|TreatsEnodev)|StreamsFramesInOrderWithBothTimestamps/v4l2'
   shift
   cmake -S . -B "$dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DTOONSTAGE_TSAN=ON \
         -DTOONSTAGE_BUILD_BENCHMARKS=OFF >/dev/null
@@ -78,7 +81,7 @@ tsan_step() {  # tsan_step BUILD_DIR TARGET...
   TOONSTAGE_E2E_NO_TIMING=1 \
   TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$PWD/tests/tsan.supp" \
     ctest --test-dir "$dir" -L 'unit|sim|network' \
-          -E '_NOT_BUILT|^latency[.]smoke$|^layering[.]|^install[.]' \
+          -E "$skip" \
           --output-on-failure -j "$jobs" --timeout 900
 }
 if [ "${TOONSTAGE_SKIP_TSAN:-0}" != 1 ]; then

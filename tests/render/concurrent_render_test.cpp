@@ -60,7 +60,9 @@ TEST(ConcurrentRender, ManyRenderersOnManyThreadsKeepTheirOwnResults) {
       tr::ToonRenderer r(kW, kH);
       ++ready;
       while (!go.load()) std::this_thread::yield();
-      while (std::chrono::steady_clock::now() < until) {
+      // At least one round per thread, however slow (one round took the whole window under
+      // TSan): every renderer draws while the others are alive and drawing.
+      do {
         // VBO upload + read-back; texture upload + two passes + read-back; float read-back.
         if (cv::norm(r.render_colour(mesh, camera(i)), ref_colour[i], cv::NORM_INF) != 0)
           ++mismatches;
@@ -68,7 +70,7 @@ TEST(ConcurrentRender, ManyRenderersOnManyThreadsKeepTheirOwnResults) {
           ++mismatches;
         if (cv::countNonZero(r.render_depth(mesh, camera(i)) != ref_depth[i]) != 0) ++mismatches;
         frames += 3;
-      }
+      } while (std::chrono::steady_clock::now() < until);
     });
   }
   while (ready.load() < kThreads) std::this_thread::yield();
@@ -76,7 +78,7 @@ TEST(ConcurrentRender, ManyRenderersOnManyThreadsKeepTheirOwnResults) {
   go = true;  // publishes `until` to the threads
   for (auto& t : threads) t.join();
   EXPECT_EQ(mismatches.load(), 0);
-  EXPECT_GT(frames.load(), kThreads * 3);
+  EXPECT_GE(frames.load(), kThreads * 3);
 }
 
 // The GL lock itself (deterministic, unlike the race above): while one thread has a context
