@@ -65,9 +65,12 @@ fi
 # (a timing benchmark whose tools are not built here). Three V4L2 tests count exact drops and
 # sequence gaps of a fake device streaming in real time: under TSan's slowdown the reader falls
 # behind and they fail on counts, with no report (their threads still run in the other V4L2 tests).
+# Likewise the e2e CMU-clip equivalence test needs every pose from the clip's first frame: a TSan
+# daemon has streamed some before the slowed client reads (397 of 484, first missing 0).
 tsan_step() {  # tsan_step BUILD_DIR TARGET...
   local dir=$1 t have targets=() skip='_NOT_BUILT|^latency[.]smoke$|^layering[.]|^install[.]'
   skip+='|^V4l2Camera[.](CountsDriverDrops|TreatsEnodev)|StreamsFramesInOrderWithBothTimestamps/v4l2'
+  skip+='|^E2E[.]TheDaemonOnACmuClipGivesWhatTheCliWrites$'
   shift
   cmake -S . -B "$dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DTOONSTAGE_TSAN=ON \
         -DTOONSTAGE_BUILD_BENCHMARKS=OFF >/dev/null
