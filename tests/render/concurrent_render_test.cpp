@@ -48,16 +48,21 @@ TEST(ConcurrentRender, ManyRenderersOnManyThreadsKeepTheirOwnResults) {
     }
   }
   std::atomic<bool> go{false};
-  std::atomic<int> mismatches{0}, frames{0};
-  const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(1500);
+  std::atomic<int> ready{0}, mismatches{0}, frames{0};
+  // Set once every renderer exists: creating one takes seconds under TSan, which used up a
+  // window counted from before (no frame rendered, the test failed).
+  std::chrono::steady_clock::time_point until;
   std::vector<std::thread> threads;
   for (int i = 0; i < kThreads; ++i) {
     threads.emplace_back([&, i] {
       // Created and destroyed on this thread while the others render (context set-up and
       // teardown are serialised with their GL work too).
       tr::ToonRenderer r(kW, kH);
+      ++ready;
       while (!go.load()) std::this_thread::yield();
-      while (std::chrono::steady_clock::now() < until) {
+      // At least one round per thread, however slow (one round took the whole window under
+      // TSan): every renderer draws while the others are alive and drawing.
+      do {
         // VBO upload + read-back; texture upload + two passes + read-back; float read-back.
         if (cv::norm(r.render_colour(mesh, camera(i)), ref_colour[i], cv::NORM_INF) != 0)
           ++mismatches;
@@ -65,13 +70,15 @@ TEST(ConcurrentRender, ManyRenderersOnManyThreadsKeepTheirOwnResults) {
           ++mismatches;
         if (cv::countNonZero(r.render_depth(mesh, camera(i)) != ref_depth[i]) != 0) ++mismatches;
         frames += 3;
-      }
+      } while (std::chrono::steady_clock::now() < until);
     });
   }
-  go = true;
+  while (ready.load() < kThreads) std::this_thread::yield();
+  until = std::chrono::steady_clock::now() + std::chrono::milliseconds(1500);
+  go = true;  // publishes `until` to the threads
   for (auto& t : threads) t.join();
   EXPECT_EQ(mismatches.load(), 0);
-  EXPECT_GT(frames.load(), kThreads * 3);
+  EXPECT_GE(frames.load(), kThreads * 3);
 }
 
 // The GL lock itself (deterministic, unlike the race above): while one thread has a context
