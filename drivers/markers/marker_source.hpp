@@ -62,6 +62,10 @@ class MarkerSource {
   // A skeletal source (poses, not markers) says what it streams; null for marker sources.
   // Valid after open().
   virtual const SkeletalStream* skeletal() const { return nullptr; }
+  // A source whose device may appear later (a hub plugged in after the daemon started): its
+  // start() succeeds without the device and keeps looking for it, so a failed open() is not
+  // fatal to the stage. False for files (a missing file is a configuration error).
+  virtual bool waits_for_device() const { return false; }
   // A finite source (a file played once) has delivered its last frame.
   virtual bool finished() const { return false; }
 };

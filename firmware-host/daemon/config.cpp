@@ -260,9 +260,12 @@ DaemonConfig parse_config(const std::string& text, const std::string& file,
     mf.corrupt_ratio = f.number("corrupt_ratio", mf.corrupt_ratio, 0.0, 0.5);
     mf.drop_ratio = f.number("drop_ratio", mf.drop_ratio, 0.0, 0.5);
     mf.clock_drift_ppm = f.number("clock_drift_ppm", mf.clock_drift_ppm, -1000.0, 1000.0);
+    mf.absent_s = f.number("absent_s", mf.absent_s, 0.0, 3600.0);
+    mf.long_unplug_every_s = f.number("long_unplug_every_s", mf.long_unplug_every_s, 0.0, 86400.0);
+    mf.long_unplug_s = f.number("long_unplug_s", mf.long_unplug_s, 0.05, 600.0);
     f.finish();
     const bool any = mf.unplug_every_s > 0 || mf.corrupt_ratio > 0 || mf.drop_ratio > 0 ||
-                     mf.clock_drift_ppm != 0;
+                     mf.clock_drift_ppm != 0 || mf.absent_s > 0 || mf.long_unplug_every_s > 0;
     if (any && c.markers.backend != "hub-emulator")
       m.fail("faults", "fault injection needs backend hub-emulator");
     // unplug_s has a non-zero default, so it counts as fault injection when it is written.
@@ -480,6 +483,9 @@ std::vector<std::pair<std::string, std::string>> restart_values(const DaemonConf
   add("markers.faults.corrupt_ratio", m.faults.corrupt_ratio);
   add("markers.faults.drop_ratio", m.faults.drop_ratio);
   add("markers.faults.clock_drift_ppm", m.faults.clock_drift_ppm);
+  add("markers.faults.absent_s", m.faults.absent_s);
+  add("markers.faults.long_unplug_every_s", m.faults.long_unplug_every_s);
+  add("markers.faults.long_unplug_s", m.faults.long_unplug_s);
   add("cameras", c.cameras.size());
   for (std::size_t i = 0; i < c.cameras.size(); ++i) {
     const auto& k = c.cameras[i];

@@ -72,6 +72,9 @@ struct MarkerSourceConfig {
     double corrupt_ratio = 0.0;   // share of packets with a flipped bit (the CRC catches it)
     double drop_ratio = 0.0;      // share of packets never sent
     double clock_drift_ppm = 0.0;
+    double absent_s = 0.0;             // the hub appears this long after the daemon starts
+    double long_unplug_every_s = 0.0;  // a second, longer unplug period (0 = never)
+    double long_unplug_s = 8.0;        // longer than a watchdog interval
   } faults;
 };
 

@@ -49,6 +49,15 @@ Status write_file_atomically(const std::filesystem::path& p, const std::string& 
   return Status::ok();
 }
 
+// The marker source's "waiting" words (StageDevices::status) while its hub is not connected:
+// absent since the start or unplugged; empty while it streams.
+std::string marker_waiting(const nlohmann::json& status) {
+  if (!status.contains("devices")) return {};
+  for (const auto& d : status["devices"])
+    if (d.value("kind", "") == "markers" && d.contains("waiting")) return d["waiting"];
+  return {};
+}
+
 }  // namespace
 
 int run_daemon(const DaemonOptions& options) {
@@ -170,6 +179,10 @@ int run_daemon(const DaemonOptions& options) {
     MonitorHandlers h;
     h.status = [&, t_start]() {
       nlohmann::json j = pipeline.status();
+      // No poses because the hub is not there: say so rather than "starting" / "waiting for
+      // markers" (a hub absent since the start never leaves "starting" otherwise).
+      if (const auto w = marker_waiting(j); !w.empty() && j.value("state", "") != "running")
+        j["state"] = w;
       j["stage"] = config.stage_name;
       j["version"] = kVersion;
       j["uptime_s"] = duration<double>(steady_clock::now() - t_start).count();
@@ -271,7 +284,10 @@ int run_daemon(const DaemonOptions& options) {
   const std::string url =
       monitor ? "http://" + config.monitor.bind + ":" + std::to_string(monitor->port()) + "/"
               : std::string("(monitor disabled)");
-  notifier.ready("streaming; monitor " + url);
+  {
+    const auto w = marker_waiting(pipeline.status());
+    notifier.ready((w.empty() ? std::string("streaming") : w) + "; monitor " + url);
+  }
   logger->info("toonstaged {} running stage '{}' ({}); monitor {}", kVersion, config.stage_name,
                config.file.string(), url);
 
@@ -338,9 +354,11 @@ int run_daemon(const DaemonOptions& options) {
     if (now - last_status >= seconds(5)) {
       last_status = now;
       const auto a = pipeline.stage_summary("added_latency");
-      notifier.status((!wedged.empty() ? wedged + " wedged"
-                       : flowing       ? "streaming"
-                                       : "waiting for markers") +
+      const std::string hub_waiting = flowing ? std::string() : marker_waiting(pipeline.status());
+      notifier.status((!wedged.empty()        ? wedged + " wedged"
+                       : flowing              ? "streaming"
+                       : !hub_waiting.empty() ? hub_waiting
+                                              : "waiting for markers") +
                       std::string("; ") + std::to_string(pipeline.poses_out()) +
                       " poses, added latency p99 " + std::to_string(a.p99_ms) + " ms, drops " +
                       std::to_string(pipeline.total_drops()));

@@ -44,6 +44,17 @@ MarkerSourceSpec marker_spec(const DaemonConfig& c) {
          k += every)
       plan.unplug.push_back({k, down});
   }
+  if (f.long_unplug_every_s > 0) {
+    // After the short ones: where both fall on one frame, the emulator takes the last (longer).
+    const auto every =
+        static_cast<std::uint64_t>(std::max(1.0, f.long_unplug_every_s * c.markers.rate_hz));
+    const auto down = std::chrono::milliseconds(static_cast<long long>(f.long_unplug_s * 1000.0));
+    for (std::uint64_t k = every;
+         plan.unplug.size() < 200000 && static_cast<double>(k) < 86400.0 * c.markers.rate_hz;
+         k += every)
+      plan.unplug.push_back({k, down});
+  }
+  plan.absent_at_start = std::chrono::milliseconds(static_cast<long long>(f.absent_s * 1000.0));
   s.step_m = c.performer.step_m;
   s.step_interval_s = c.performer.step_interval_s;
   return s;
@@ -127,7 +138,14 @@ Status StageDevices::open() {
   }
   if (Status s = markers_->open(); !s) {
     markers_error_ = s.message();
-    return {s.code(), "markers (" + config_.markers.backend + "): " + s.message()};
+    // A hub that is not there (yet) is waited for: the stage starts, reports it, and the
+    // driver connects when it appears. A wrong one or a missing file stops the start.
+    const bool fatal =
+        s.code() == Status::Code::kUnsupported || s.code() == Status::Code::kInvalidArgument;
+    if (!markers_->waits_for_device() || fatal)
+      return {s.code(), "markers (" + config_.markers.backend + "): " + s.message()};
+    logger->warn("markers ({}): {}; starting without it, waiting for the hub",
+                 config_.markers.backend, s.message());
   }
   for (std::size_t i = 0; options_.cameras && i < config_.cameras.size(); ++i) {
     const auto& cc = config_.cameras[i];
@@ -302,7 +320,15 @@ nlohmann::json StageDevices::status() const {
   if (markers_) {
     const auto h = markers_->health();
     const auto i = markers_->info();
-    out.push_back(entry("markers", "markers", config_.markers.backend, &h, &i, markers_error_));
+    auto d = entry("markers", "markers", config_.markers.backend, &h, &i, markers_error_);
+    if (markers_->waits_for_device()) {
+      // The hub's link, in words an operator reads on the monitor page.
+      const bool up =
+          h.state == drivers::DeviceState::kStreaming || h.state == drivers::DeviceState::kOpen;
+      d["connected"] = up;
+      if (!up) d["waiting"] = "waiting for the hub";
+    }
+    out.push_back(std::move(d));
   } else {
     out.push_back(
         entry("markers", "markers", config_.markers.backend, nullptr, nullptr, markers_error_));

@@ -67,7 +67,11 @@ MarkerModel joint_marker_model(motion::MotionClip clip, double scale) {
   };
 }
 
-HubEmulator::HubEmulator(HubEmulatorOptions options) : options_(std::move(options)) {}
+HubEmulator::HubEmulator(HubEmulatorOptions options) : options_(std::move(options)) {
+  if (options_.faults.absent_at_start.count() > 0)
+    unplugged_until_ =
+        stage::monotonic_now_ns() + options_.faults.absent_at_start.count() * 1'000'000;
+}
 
 HubEmulator::~HubEmulator() {
   shutdown();

@@ -48,6 +48,9 @@ struct HubFaultPlan {
     std::chrono::milliseconds down;  // how long until it can be plugged in again
   };
   std::vector<Unplug> unplug;
+  // Not on the bus for this long after the emulator is built: a stage powered up before its
+  // hub (the host must start without it and find it when it appears, as after an unplug).
+  std::chrono::milliseconds absent_at_start{0};
   // Random faults: per-frame probabilities, seeded.
   double drop_prob = 0, duplicate_prob = 0, corrupt_prob = 0, reorder_prob = 0;
   std::uint64_t seed = 1;

@@ -324,7 +324,67 @@ TEST(UsbHub, UnplugCompletesTransfersWithNoDeviceAndHotplugBringsItBack) {
   EXPECT_EQ(h.errors, 2u) << "the unplug and the CRC error, each reported once";
   src.close();
 }
+
+// A stage powered up before its hub: start() succeeds, the source says it waits, and the hub's
+// hotplug arrival brings it in (the backoff alone would not within the test's wait).
+TEST(UsbHub, StartsWithoutTheHubAndConnectsWhenItIsPluggedIn) {
+  auto o = emulator_options();
+  o.faults.absent_at_start = 700ms;
+  auto emu = std::make_shared<sim::HubEmulator>(o);
+  auto bus = std::make_unique<sim::EmulatedUsbBus>(
+      std::vector<sim::EmulatedUsbDevice>{{0x046d, 0xc077, nullptr}, {0x1209, 0x7357, emu}});
+  HubSourceOptions so;
+  so.backoff.initial = 3000ms;
+  so.backoff.max = 3000ms;
+  HubMarkerSource src(std::make_unique<hub::UsbTransport>(hub::UsbHubOptions{}, std::move(bus)),
+                      so);
+  EXPECT_EQ(src.open().code(), Status::Code::kNotFound);
+  EXPECT_TRUE(src.waits_for_device());
+  Frames frames;
+  ASSERT_TRUE(src.start(frames.callback()));
+  auto h = src.health();
+  EXPECT_EQ(h.state, DeviceState::kReconnecting);
+  EXPECT_NE(h.last_error.find("no marker hub on the USB bus"), std::string::npos) << h.last_error;
+  EXPECT_FALSE(src.connected_once());
+  std::this_thread::sleep_for(300ms);
+  EXPECT_EQ(frames.size(), 0u);
+  ASSERT_TRUE(wait_for([&] { return frames.size() >= 50; }, 2000ms))
+      << frames.size() << " " << src.health().last_error;
+  h = src.health();
+  EXPECT_EQ(h.state, DeviceState::kStreaming);
+  EXPECT_EQ(h.reconnects, 0u) << "never lost, so not a reconnect";
+  EXPECT_TRUE(src.connected_once());
+  EXPECT_EQ(src.info().serial, "EMU-CONTRACT");
+  src.close();
+}
+
+TEST(UsbHub, WithoutWaitingStartFailsWhenTheHubIsAbsent) {
+  auto bus = std::make_unique<sim::EmulatedUsbBus>(
+      std::vector<sim::EmulatedUsbDevice>{{0x046d, 0xc077, nullptr}});
+  HubSourceOptions so;
+  so.wait_for_device = false;
+  HubMarkerSource src(std::make_unique<hub::UsbTransport>(hub::UsbHubOptions{}, std::move(bus)),
+                      so);
+  Frames frames;
+  EXPECT_EQ(src.start(frames.callback()).code(), Status::Code::kNotFound);
+}
 #endif
+
+// Stopped while still waiting: stop() ends the search at once and no callback ever runs.
+TEST(HubSource, StopWhileWaitingForTheHubReturnsPromptly) {
+  auto o = emulator_options();
+  o.faults.absent_at_start = 60s;
+  auto emu = std::make_shared<sim::HubEmulator>(o);
+  HubMarkerSource src(sim::make_emulator_transport(emu), HubSourceOptions{});
+  Frames frames;
+  ASSERT_TRUE(src.start(frames.callback()));
+  std::this_thread::sleep_for(200ms);
+  const auto t0 = std::chrono::steady_clock::now();
+  src.stop();
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, 500ms);
+  EXPECT_EQ(frames.size(), 0u);
+  src.close();
+}
 
 }  // namespace
 }  // namespace toonstage::drivers

@@ -675,6 +675,67 @@ TEST(E2E, TheWatchdogIsFedWhenInputStops) {
   EXPECT_FALSE(d.child().wait(0s).has_value()) << "the daemon stopped";
 }
 
+// Issue 16 item 1: a stage powered up before its hub. The daemon starts, serves /api/status
+// and says it waits for the hub (there and in STATUS=), and poses flow once the hub appears.
+TEST(E2E, StartsWithoutTheHubAndStreamsWhenItIsPluggedIn) {
+  test::TempDir dir("notify-hub");
+  const fs::path sock_path = dir.path() / "notify.sock";
+  const int sock = ::socket(AF_UNIX, SOCK_DGRAM | SOCK_NONBLOCK, 0);
+  ASSERT_GE(sock, 0);
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  std::snprintf(addr.sun_path, sizeof addr.sun_path, "%s", sock_path.c_str());
+  ASSERT_EQ(::bind(sock, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0);
+  StageOptions o;
+  // The emulated hub is off the bus for the first 6 s of the daemon's life.
+  o.markers = "{backend: hub-emulator, rate_hz: 120, faults: {absent_s: 6}}";
+  o.cameras = false;
+  ::setenv("NOTIFY_SOCKET", sock_path.c_str(), 1);
+  Daemon d(o);
+  ::unsetenv("NOTIFY_SOCKET");
+  ASSERT_TRUE(d.ready()) << d.child().log();
+  const auto st = d.get_json("/api/status");
+  ASSERT_TRUE(st.is_object()) << d.child().log();
+  EXPECT_EQ(st["state"], "waiting for the hub") << st.dump();
+  EXPECT_EQ(st.value("poses_out", 1ull), 0u);
+  nlohmann::json markers;
+  for (const auto& dev : st["devices"])
+    if (dev["kind"] == "markers") markers = dev;
+  ASSERT_TRUE(markers.is_object()) << st.dump();
+  EXPECT_EQ(markers["state"], "reconnecting") << markers.dump();
+  EXPECT_FALSE(markers["connected"].get<bool>()) << markers.dump();
+  EXPECT_EQ(markers["waiting"], "waiting for the hub");
+  EXPECT_NE(markers["last_error"].get<std::string>().find("unplugged"), std::string::npos)
+      << markers.dump();
+  std::string ready;
+  for (int i = 0; i < 100 && ready.empty(); ++i) {
+    char buf[512];
+    const ssize_t n = ::recv(sock, buf, sizeof buf, 0);
+    if (n > 0 && std::string(buf, static_cast<std::size_t>(n)).rfind("READY=1", 0) == 0)
+      ready.assign(buf, static_cast<std::size_t>(n));
+    else
+      std::this_thread::sleep_for(20ms);
+  }
+  ::close(sock);
+  EXPECT_NE(ready.find("STATUS=waiting for the hub"), std::string::npos) << ready;
+  // Plugged in at 6 s; the backoff's longest wait is 2 s.
+  ASSERT_TRUE(d.wait_poses(120, 20s)) << d.child().log();
+  const auto after = d.get_json("/api/status");
+  EXPECT_EQ(after["state"], "running") << after.dump();
+  for (const auto& dev : after["devices"]) {
+    if (dev["kind"] != "markers") continue;
+    EXPECT_EQ(dev["state"], "streaming") << dev.dump();
+    EXPECT_TRUE(dev["connected"].get<bool>()) << dev.dump();
+    EXPECT_FALSE(dev.contains("waiting")) << dev.dump();
+    EXPECT_EQ(dev["reconnects"], 0) << "found, not lost and found again";
+  }
+  EXPECT_NE(d.child().log().find("waiting for the hub"), std::string::npos) << d.child().log();
+  d.child().signal(SIGTERM);
+  const auto rc = d.child().wait(10s);
+  ASSERT_TRUE(rc.has_value());
+  EXPECT_EQ(*rc, 0);
+}
+
 TEST(E2E, PlaysABvhClipAtItsOwnRate) {
   const auto f = test::shared_data_file("bvh/cmu_02_04_jump.bvh");
   if (!f) GTEST_SKIP() << test::skip_reason();

@@ -144,6 +144,7 @@ Status HubMarkerSource::open() {
     return s;
   }
   opened_ = true;
+  connected_once_ = true;
   health_.set_state(DeviceState::kOpen);
   logger()->info("{}: opened {} ({} {}, firmware {})", options_.id, transport_->describe(),
                  identity_->model, identity_->serial, info().firmware);
@@ -159,19 +160,30 @@ Status HubMarkerSource::configure(const MarkerSettings& settings) {
 
 Status HubMarkerSource::start(MarkerCallback on_frame) {
   if (thread_.joinable()) return {Status::Code::kBusy, options_.id + ": already started"};
-  if (!opened_) {
-    if (Status s = open(); !s) return s;
-  }
+  Status s = opened_ ? Status::ok() : open();
+  // A hub that is there but wrong (protocol version, rate, trigger) or a build without the
+  // transport is a configuration error; waiting would not fix it.
+  const bool fatal =
+      s.code() == Status::Code::kUnsupported || s.code() == Status::Code::kInvalidArgument;
+  if (!s && (!options_.wait_for_device || fatal)) return s;
   on_frame_ = std::move(on_frame);
   sequence_.reset();
   unwrap_.reset();
-  if (Status s = command(hub::Start{}); !s) {
-    health_.on_error(s.message());
-    return s;
+  const bool connected = static_cast<bool>(s);
+  if (connected) {
+    if (s = command(hub::Start{}); !s) {
+      health_.on_error(s.message());
+      return s;
+    }
   }
   stop_ = false;
-  health_.set_state(DeviceState::kStreaming);
-  thread_ = std::thread([this] { run(); });
+  if (connected) {
+    health_.set_state(DeviceState::kStreaming);
+  } else {
+    logger()->warn("{}: {}; waiting for the hub", options_.id, s.message());
+    health_.set_state(DeviceState::kReconnecting);
+  }
+  thread_ = std::thread([this, connected] { run(connected); });
   return Status::ok();
 }
 
@@ -188,10 +200,36 @@ bool HubMarkerSource::sleep_unless_stopped(std::chrono::milliseconds d) {
   return true;
 }
 
-void HubMarkerSource::run() {
+bool HubMarkerSource::reconnect() {
+  options_.backoff.reset();
+  while (!stop_) {
+    if (!sleep_unless_stopped(options_.backoff.next())) break;
+    sequence_.reset();  // a replugged hub restarts its frame counter
+    unwrap_.reset();
+    Status c = transport_->connect();
+    if (c) c = handshake();
+    if (c) c = command(hub::Start{});
+    if (c) return true;
+    // The first failure is in last_error already; each retry's is a debug line, not an error.
+    logger()->debug("{}: reconnect failed: {}", options_.id, c.message());
+    transport_->disconnect();
+  }
+  return false;
+}
+
+void HubMarkerSource::run(bool connected) {
   // A packet's receipt starts the pose path's latency: this thread must not wait for a core.
   pthread_setname_np(pthread_self(), "hub-rx");
   make_thread_latency_critical(latency_critical_priority());
+  if (!connected) {
+    // Started without the hub: found as after an unplug, but not counted as a reconnect (it
+    // was never lost).
+    if (!reconnect()) return;
+    opened_ = true;  // close() disconnects; stop() joined this thread before reading it
+    connected_once_ = true;
+    health_.set_state(DeviceState::kStreaming);
+    logger()->info("{}: the hub appeared: {}", options_.id, transport_->describe());
+  }
   auto last_sync = std::chrono::steady_clock::now() - options_.time_sync_interval;
   while (!stop_) {
     Status s = pump(std::chrono::milliseconds(50));
@@ -206,22 +244,10 @@ void HubMarkerSource::run() {
     health_.on_error(s.message());
     health_.set_state(DeviceState::kReconnecting);
     transport_->disconnect();
-    options_.backoff.reset();
-    while (!stop_) {
-      if (!sleep_unless_stopped(options_.backoff.next())) break;
-      sequence_.reset();  // a replugged hub restarts its frame counter
-      unwrap_.reset();
-      Status c = transport_->connect();
-      if (c) c = handshake();
-      if (c) c = command(hub::Start{});
-      if (c) {
-        health_.add_reconnect();
-        health_.set_state(DeviceState::kStreaming);
-        logger()->info("{}: reconnected to {}", options_.id, transport_->describe());
-        break;
-      }
-      logger()->debug("{}: reconnect failed: {}", options_.id, c.message());
-      transport_->disconnect();
+    if (reconnect()) {
+      health_.add_reconnect();
+      health_.set_state(DeviceState::kStreaming);
+      logger()->info("{}: reconnected to {}", options_.id, transport_->describe());
     }
   }
 }

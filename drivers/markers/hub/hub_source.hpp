@@ -31,6 +31,11 @@ struct HubSourceOptions {
   std::chrono::milliseconds command_timeout{500};
   std::chrono::milliseconds time_sync_interval{1000};
   Backoff backoff;
+  // start() without the hub (absent, no permission yet, not answering) starts the receive thread
+  // anyway: it looks for the hub with `backoff` as after an unplug, state kReconnecting and
+  // last_error saying what is missing. A stage powered up before its hub must not fail to start
+  // (the service would loop on restarts). Off: start() fails as open() does.
+  bool wait_for_device = true;
 };
 
 class HubMarkerSource final : public MarkerSource {
@@ -46,6 +51,9 @@ class HubMarkerSource final : public MarkerSource {
   void close() override;
   Health health() const override;
   DeviceInfo info() const override;
+  bool waits_for_device() const override { return options_.wait_for_device; }
+  // True once the hub answered (open() or the receive thread's first connect).
+  bool connected_once() const { return connected_once_.load(); }
 
   // Latest clock estimate from TimeSync: hub_us - host_us at the round trip's midpoint, and the
   // round-trip time. Both 0 before the first reply.
@@ -60,7 +68,10 @@ class HubMarkerSource final : public MarkerSource {
   // Reads once (up to `timeout`) and dispatches decoded packets.
   Status pump(std::chrono::milliseconds timeout);
   void on_packet(hub::Packet&& p);
-  void run();
+  void run(bool connected);
+  // Connects, handshakes and starts the stream with backoff until it works or stop(); true when
+  // connected.
+  bool reconnect();
   bool sleep_unless_stopped(std::chrono::milliseconds d);
 
   std::unique_ptr<hub::HubTransport> transport_;
@@ -87,6 +98,7 @@ class HubMarkerSource final : public MarkerSource {
   std::condition_variable stop_cv_;
   std::thread thread_;
   bool opened_ = false;
+  std::atomic<bool> connected_once_{false};
   std::uint64_t telemetry_drops_ = 0;
 };
 
