@@ -268,9 +268,10 @@ DaemonConfig parse_config(const std::string& text, const std::string& file,
                      mf.clock_drift_ppm != 0 || mf.absent_s > 0 || mf.long_unplug_every_s > 0;
     if (any && c.markers.backend != "hub-emulator")
       m.fail("faults", "fault injection needs backend hub-emulator");
-    // unplug_s has a non-zero default, so it counts as fault injection when it is written.
-    if (f.has("unplug_s") && c.markers.backend != "hub-emulator")
-      f.fail("unplug_s", "fault injection needs backend hub-emulator");
+    // The unplug lengths have non-zero defaults, so they count as fault injection when written.
+    for (const char* k : {"unplug_s", "long_unplug_s"})
+      if (f.has(k) && c.markers.backend != "hub-emulator")
+        f.fail(k, "fault injection needs backend hub-emulator");
   }
   if ((c.markers.backend == "c3d-playback" || c.markers.backend == "bvh-playback") &&
       c.markers.file.empty()) {

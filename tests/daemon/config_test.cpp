@@ -148,6 +148,18 @@ TEST(Config, FaultKeysOnlyWithTheEmulator) {
   EXPECT_DOUBLE_EQ(
       parse_config("markers:\n  faults:\n    unplug_s: 2\n", "t.yaml").markers.faults.unplug_s,
       2.0);
+  expect_error("markers:\n  backend: usb-hub\n  faults:\n    long_unplug_s: 9\n", 4,
+               "markers.faults.long_unplug_s", "needs backend hub-emulator");
+  expect_error("markers:\n  backend: usb-hub\n  faults:\n    absent_s: 3\n", 3, "markers.faults",
+               "needs backend hub-emulator");
+  const auto f = parse_config(
+                     "markers:\n  faults:\n    absent_s: 3\n    long_unplug_every_s: 60\n    "
+                     "long_unplug_s: 9\n",
+                     "t.yaml")
+                     .markers.faults;
+  EXPECT_DOUBLE_EQ(f.absent_s, 3.0);
+  EXPECT_DOUBLE_EQ(f.long_unplug_every_s, 60.0);
+  EXPECT_DOUBLE_EQ(f.long_unplug_s, 9.0);
 }
 
 TEST(Config, SimCamerasOnlyTakeTheFormatsTheyProduce) {
