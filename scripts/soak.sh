@@ -236,6 +236,19 @@ try:
 except Exception:
     print("")' "$1"
 }
+hub_streaming() {  # the markers device is connected (the in-process emulator's socketpair is 2 fds)
+  { curl -s --max-time 5 "$base/api/status" || true; } | python3 -c '
+import json, sys
+try:
+    d = json.load(sys.stdin)
+except Exception:
+    sys.exit(1)
+sys.exit(0 if any(x.get("kind") == "markers" and x.get("state") == "streaming" for x in d.get("devices", [])) else 1)'
+}
+wait_hub_streaming() {  # fd counts are compared with the hub connected, never mid-unplug
+  for _ in $(seq 30); do hub_streaming && return 0; sleep 0.5; done
+  return 1
+}
 sample() {  # "rss_kb fds threads"
   local rss thr
   rss=$(awk '/^VmRSS:/ {print $2}' "/proc/$dpid/status" 2>/dev/null || echo 0)
@@ -307,6 +320,9 @@ sleep "$warmup"
 take_stop
 sleep 1
 kill -0 "$dpid" 2>/dev/null || { echo "soak: FAIL: the daemon died during warm-up"; tail -5 "$log"; exit 1; }
+# A baseline taken during a hub unplug was 2 fds low (the 1-hour soak of 2026-12-22: 18, then
+# 20 at the end, the count every 90 s run starts and ends with).
+wait_hub_streaming || true
 read -r rss0 fds0 thr0 < <(sample)
 t_base=$(now_s)
 : >"$work/rss.tsv"
@@ -417,7 +433,10 @@ exec 3>&-
 # finishes in the background after its stop: wait for the recorder to be idle).
 wait_idle || true
 sleep 2
-[ "$died" = 0 ] && read -r _ fds2 thr2 < <(sample)
+if [ "$died" = 0 ]; then
+  wait_hub_streaming || true
+  read -r _ fds2 thr2 < <(sample)
+fi
 kill -TERM "$dpid" 2>/dev/null || true
 rc=0
 wait "$dpid" || rc=$?
