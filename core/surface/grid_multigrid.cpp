@@ -149,16 +149,19 @@ struct GridMultigrid::Impl {
   Eigen::SimplicialLLT<Eigen::SparseMatrix<double>> coarse;
   MultigridStats stats;
 
+  // The W values of point p's six stencil neighbours (a point outside the interior: the zero row).
+  template <int W, typename T>
+  static std::array<const T*, 6> neighbours(const Level& L, std::int32_t p, const T* x) {
+    const auto& q = L.nb[static_cast<std::size_t>(p)];
+    std::array<const T*, 6> n;
+    for (std::size_t k = 0; k < 6; ++k) n[k] = x + std::size_t(q[k]) * W;
+    return n;
+  }
+
   template <int W, typename T>
   static void half_sweep(const Level& L, std::int32_t begin, std::int32_t end, const T* b, T* x) {
     for (std::int32_t p = begin; p < end; ++p) {
-      const auto& q = L.nb[static_cast<std::size_t>(p)];
-      const T* n0 = x + std::size_t(q[0]) * W;
-      const T* n1 = x + std::size_t(q[1]) * W;
-      const T* n2 = x + std::size_t(q[2]) * W;
-      const T* n3 = x + std::size_t(q[3]) * W;
-      const T* n4 = x + std::size_t(q[4]) * W;
-      const T* n5 = x + std::size_t(q[5]) * W;
+      const auto [n0, n1, n2, n3, n4, n5] = neighbours<W>(L, p, static_cast<const T*>(x));
       const T* bp = b + std::size_t(p) * W;
       T t[W];
       for (int c = 0; c < W; ++c)
@@ -171,13 +174,7 @@ struct GridMultigrid::Impl {
   template <int W, bool kResidual, typename T>
   static void stencil(const Level& L, const T* b, const T* x, T* y) {
     for (std::int32_t p = 0; p < L.n; ++p) {
-      const auto& q = L.nb[static_cast<std::size_t>(p)];
-      const T* n0 = x + std::size_t(q[0]) * W;
-      const T* n1 = x + std::size_t(q[1]) * W;
-      const T* n2 = x + std::size_t(q[2]) * W;
-      const T* n3 = x + std::size_t(q[3]) * W;
-      const T* n4 = x + std::size_t(q[4]) * W;
-      const T* n5 = x + std::size_t(q[5]) * W;
+      const auto [n0, n1, n2, n3, n4, n5] = neighbours<W>(L, p, x);
       const T* xp = x + std::size_t(p) * W;
       T* yp = y + std::size_t(p) * W;
       if constexpr (kResidual) {

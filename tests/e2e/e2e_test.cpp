@@ -180,6 +180,37 @@ class Daemon {
   int port_ = 0;
 };
 
+// A systemd-style NOTIFY_SOCKET listener (a datagram socket in a temporary folder) for the
+// daemon's sd_notify messages.
+class NotifyListener {
+ public:
+  NotifyListener() {
+    fd_ = ::socket(AF_UNIX, SOCK_DGRAM | SOCK_NONBLOCK, 0);
+    sockaddr_un addr{};
+    addr.sun_family = AF_UNIX;
+    std::snprintf(addr.sun_path, sizeof addr.sun_path, "%s", path().c_str());
+    bound_ = fd_ >= 0 && ::bind(fd_, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 0;
+  }
+  ~NotifyListener() {
+    if (fd_ >= 0) ::close(fd_);
+  }
+  NotifyListener(const NotifyListener&) = delete;
+  NotifyListener& operator=(const NotifyListener&) = delete;
+  bool ok() const { return bound_; }
+  fs::path path() const { return dir_.path() / "notify.sock"; }
+  // The next datagram, or "" when none is waiting.
+  std::string receive() const {
+    char buf[512];
+    const ssize_t n = ::recv(fd_, buf, sizeof buf, 0);
+    return n > 0 ? std::string(buf, static_cast<std::size_t>(n)) : std::string();
+  }
+
+ private:
+  test::TempDir dir_{"notify"};
+  int fd_ = -1;
+  bool bound_ = false;
+};
+
 // Headless Chromium screenshot of `url`; the decoded image (empty on failure).
 cv::Mat screenshot(const std::string& url, const fs::path& out, int timeout_ms = 5000) {
   // Chromium's exit status is not reliable with a never-ending MJPEG stream on the page (it may
@@ -761,19 +792,13 @@ TEST(E2E, AJointEditAppliesLiveAndItsFileGivesTheCliTheSamePoses) {
 TEST(E2E, TheWatchdogIsFedWhenInputStops) {
   const auto f = test::shared_data_file("bvh/bvh_test1.bvh");  // 75 frames at 30 Hz: 2.5 s
   if (!f) GTEST_SKIP() << test::skip_reason();
-  test::TempDir dir("notify");
-  const fs::path sock_path = dir.path() / "notify.sock";
-  const int sock = ::socket(AF_UNIX, SOCK_DGRAM | SOCK_NONBLOCK, 0);
-  ASSERT_GE(sock, 0);
-  sockaddr_un addr{};
-  addr.sun_family = AF_UNIX;
-  std::snprintf(addr.sun_path, sizeof addr.sun_path, "%s", sock_path.c_str());
-  ASSERT_EQ(::bind(sock, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0);
+  NotifyListener notify;
+  ASSERT_TRUE(notify.ok());
   StageOptions o;
   o.markers = "{backend: bvh-playback, file: \"" + f->string() + "\", loop: false}";
   o.cameras = false;
   o.extra = "pipeline: {watchdog_stall_s: 1.0}\n";
-  ::setenv("NOTIFY_SOCKET", sock_path.c_str(), 1);
+  ::setenv("NOTIFY_SOCKET", notify.path().c_str(), 1);
   ::setenv("WATCHDOG_USEC", "1000000", 1);  // fed every 0.5 s
   Daemon d(o);
   ::unsetenv("NOTIFY_SOCKET");
@@ -783,17 +808,15 @@ TEST(E2E, TheWatchdogIsFedWhenInputStops) {
   const auto end = std::chrono::steady_clock::now();
   std::vector<std::pair<double, std::string>> got;  // seconds after the clip's end, datagram
   while (std::chrono::steady_clock::now() - end < 6500ms) {
-    char buf[512];
-    const ssize_t n = ::recv(sock, buf, sizeof buf, 0);
-    if (n > 0) {
+    std::string m = notify.receive();
+    if (!m.empty()) {
       got.emplace_back(
           std::chrono::duration<double>(std::chrono::steady_clock::now() - end).count(),
-          std::string(buf, static_cast<std::size_t>(n)));
+          std::move(m));
     } else {
       std::this_thread::sleep_for(20ms);
     }
   }
-  ::close(sock);
   int late_watchdogs = 0;
   bool waiting = false;
   for (const auto& [t, m] : got) {
@@ -809,19 +832,13 @@ TEST(E2E, TheWatchdogIsFedWhenInputStops) {
 // Issue 16 item 1: a stage powered up before its hub. The daemon starts, serves /api/status
 // and says it waits for the hub (there and in STATUS=), and poses flow once the hub appears.
 TEST(E2E, StartsWithoutTheHubAndStreamsWhenItIsPluggedIn) {
-  test::TempDir dir("notify-hub");
-  const fs::path sock_path = dir.path() / "notify.sock";
-  const int sock = ::socket(AF_UNIX, SOCK_DGRAM | SOCK_NONBLOCK, 0);
-  ASSERT_GE(sock, 0);
-  sockaddr_un addr{};
-  addr.sun_family = AF_UNIX;
-  std::snprintf(addr.sun_path, sizeof addr.sun_path, "%s", sock_path.c_str());
-  ASSERT_EQ(::bind(sock, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0);
+  NotifyListener notify;
+  ASSERT_TRUE(notify.ok());
   StageOptions o;
   // The emulated hub is off the bus for the first 6 s of the daemon's life.
   o.markers = "{backend: hub-emulator, rate_hz: 120, faults: {absent_s: 6}}";
   o.cameras = false;
-  ::setenv("NOTIFY_SOCKET", sock_path.c_str(), 1);
+  ::setenv("NOTIFY_SOCKET", notify.path().c_str(), 1);
   Daemon d(o);
   ::unsetenv("NOTIFY_SOCKET");
   ASSERT_TRUE(d.ready()) << d.child().log();
@@ -840,14 +857,12 @@ TEST(E2E, StartsWithoutTheHubAndStreamsWhenItIsPluggedIn) {
       << markers.dump();
   std::string ready;
   for (int i = 0; i < 100 && ready.empty(); ++i) {
-    char buf[512];
-    const ssize_t n = ::recv(sock, buf, sizeof buf, 0);
-    if (n > 0 && std::string(buf, static_cast<std::size_t>(n)).rfind("READY=1", 0) == 0)
-      ready.assign(buf, static_cast<std::size_t>(n));
+    const std::string m = notify.receive();
+    if (m.rfind("READY=1", 0) == 0)
+      ready = m;
     else
       std::this_thread::sleep_for(20ms);
   }
-  ::close(sock);
   EXPECT_NE(ready.find("STATUS=waiting for the hub"), std::string::npos) << ready;
   // Plugged in at 6 s; the backoff's longest wait is 2 s.
   ASSERT_TRUE(d.wait_poses(120, 20s)) << d.child().log();
