@@ -11,6 +11,8 @@
 #       figure reported per minute (it must not grow). Not run by CI.
 #   scripts/latency.sh --smoke
 #       A few seconds, pose path only (the CTest `latency.smoke`).
+#   --viewer: a headless Chromium keeps the monitor page open during the phases (an operator
+#       watching: its MJPEG and SSE clients load the daemon as a browser does).
 #
 # Results: DIR/latency-<rate>hz[-long].json and the summary lines on stdout.
 # Needs: a build with the targets toonstaged and toonstage_latency
@@ -22,6 +24,7 @@ seconds=90
 rates="120 240"
 long=0
 smoke=0
+viewer=0
 out=""
 while [[ $# -gt 0 ]]; do
   case "$1" in
@@ -30,6 +33,7 @@ while [[ $# -gt 0 ]]; do
     --rates) rates="$2"; shift 2 ;;
     --long) long="$2"; shift 2 ;;
     --smoke) smoke=1; shift ;;
+    --viewer) viewer=1; shift ;;
     --out) out="$2"; shift 2 ;;
     *) echo "unknown option $1" >&2; exit 2 ;;
   esac
@@ -87,6 +91,15 @@ for rate in $rates; do
   done
   [[ -s "$state/port" ]] || { echo "toonstaged did not start" >&2; cat "$work/daemon-$rate.log" >&2; exit 1; }
   port="$(cat "$state/port")"
+  browser=""
+  if [[ $viewer -eq 1 ]]; then
+    command -v chromium > /dev/null || { echo "--viewer needs chromium" >&2; exit 2; }
+    chromium --headless --no-sandbox --disable-gpu --no-first-run --disable-background-networking \
+      --user-data-dir="$work/chromium-$rate" --remote-debugging-port=0 --window-size=1400,900 \
+      "http://127.0.0.1:$port/" > "$work/chromium-$rate.log" 2>&1 &
+    browser=$!
+    sleep 3  # the page loads and opens its streams before the phases start
+  fi
   common=(--port "$port" --token-file "$state/token" --rate "$rate" --step-m "$step_m"
           --step-interval "$step_interval" --render-fps "$render_fps")
   if [[ $smoke -eq 1 ]]; then
@@ -113,6 +126,7 @@ EOF
     "$harness" "${common[@]}" --phase "review:$seconds" --phase "live:$seconds" \
       --out "$out/latency-$rate.json" || rc=1
   fi
+  [[ -z "$browser" ]] || { kill "$browser" 2>/dev/null; wait "$browser" 2>/dev/null || true; }
   stop_daemon
   pid=""
 done
