@@ -55,8 +55,9 @@ fi
 #  - opt-in, TOONSTAGE_TSAN=1, build/tsan-e2e: the daemon's (recorder, queues), the monitor's and
 #    the e2e tests with a TSan toonstaged. They link the whole host library: that build alone is
 #    past the CI budget on 2 cores beside the others.
-# Separate trees, so neither schedule runs test binaries the other left behind. Targets not in
-# the tree yet are skipped; their tests' _NOT_BUILT placeholders are excluded.
+# Separate trees, so neither schedule runs test binaries the other left behind. A listed target
+# this configuration does not define (a driver built without its library) is left out, and the
+# _NOT_BUILT placeholders of tests whose binaries are not built are excluded.
 # A report is a bug until a comment in tests/tsan.supp says why it is not (only uninstrumented
 # libraries are listed there); second_deadlock_stack=1 is needed by its MCJIT entry.
 # TOONSTAGE_E2E_NO_TIMING: the e2e tests look for races here, not for real-time figures

@@ -361,6 +361,10 @@ Status MonitorServer::start() {
     impl->body_routes["POST " + path] = handler;
     svr.Post(path, std::move(handler));
   };
+  auto del = [&svr, impl](const std::string& path, httplib::Server::Handler handler) {
+    impl->body_routes["DELETE " + path] = handler;
+    svr.Delete(path, std::move(handler));
+  };
 
   svr.Get("/", [](const httplib::Request&, httplib::Response& res) {
     res.set_content(monitor_page_html(), "text/html; charset=utf-8");
@@ -560,16 +564,7 @@ Status MonitorServer::start() {
          }
          json_reply(res, 201, out);
        });
-  // A DELETE without a body is routed by the pre-routing handler too (cpp-httplib would wait for
-  // one): registered as a body route.
-  impl->body_routes["DELETE /api/edits"] = [&h, authorized](const httplib::Request& req,
-                                                            httplib::Response& res) {
-    if (!authorized(req, res)) return;
-    if (!h.clear_edits) return error_reply(res, 503, "edits unavailable");
-    h.clear_edits();
-    json_reply(res, 200, h.edits ? h.edits() : nlohmann::json::object());
-  };
-  svr.Delete("/api/edits", [&h, authorized](const httplib::Request& req, httplib::Response& res) {
+  del("/api/edits", [&h, authorized](const httplib::Request& req, httplib::Response& res) {
     if (!authorized(req, res)) return;
     if (!h.clear_edits) return error_reply(res, 503, "edits unavailable");
     h.clear_edits();

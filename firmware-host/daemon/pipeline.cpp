@@ -213,7 +213,6 @@ struct Pipeline::Impl {
   mutable std::mutex character_mutex;
   nlohmann::json character_status = nlohmann::json::object();  // /api/status "character"
   bool cage_exaggeration = false;  // surface.exaggeration: cage (the figure from captured joints)
-  std::vector<stretch::JointEdit> file_edits;  // stretch.edits (the operator's: the ParamsStore)
   // render.view: CAMERA — the figure over that camera's image of its instant (null: front view).
   std::unique_ptr<CameraOverlay> overlay;
   PoseJoints joints;  // what the pose messages carry (non-end joints)
@@ -408,7 +407,6 @@ Status Pipeline::start() {
         std::make_unique<PoseSolveStage>(config_, skeletal, impl_->devices->marker_labels());
     if (!config_.stretch.edits.empty())
       edits = stretch::load_edits(config_.resolve(config_.stretch.edits));
-    impl_->file_edits = edits;
     impl_->stylize = std::make_unique<StylizeStage>(impl_->solve->skeleton(), impl_->rate_hz,
                                                     *params_, std::move(edits));
   } catch (const ConfigError& e) {
@@ -1265,44 +1263,19 @@ std::string Pipeline::skeleton_json() const {
 }
 
 Status Pipeline::add_edit(const nlohmann::json& body, nlohmann::json* out) {
-  auto bad = [](const std::string& what) { return Status{Status::Code::kInvalidArgument, what}; };
-  if (!body.is_object()) return bad("the edit must be a JSON object");
-  for (const auto& [k, v] : body.items()) {
-    if (k != "joint" && k != "offset" && k != "target" && k != "frames" && k != "weight")
-      return bad("unknown key '" + k + "' (joint, offset | target, frames, weight)");
-  }
+  if (!body.is_object()) return {Status::Code::kInvalidArgument, "the edit must be a JSON object"};
+  // One edit as the edits file has it (JSON is YAML's flow syntax): the file's parser checks it,
+  // so an edit posted here and one in `stretch.edits` obey the same rules.
   stretch::JointEdit e;
-  e.file = "api";
-  if (!body.contains("joint") || !body["joint"].is_string()) return bad("joint: a joint's name");
-  e.joint = body["joint"].get<std::string>();
-  if (skeleton_.find(e.joint) < 0) return bad("joint: no joint '" + e.joint + "' in the skeleton");
-  const bool offset = body.contains("offset"), target = body.contains("target");
-  if (offset == target) return bad("exactly one of offset or target");
-  const auto& v = body[offset ? "offset" : "target"];
-  if (!v.is_array() || v.size() != 3)
-    return bad(std::string(offset ? "offset" : "target") + ": [x, y, z]");
-  for (int a = 0; a < 3; ++a) {
-    if (!v[static_cast<std::size_t>(a)].is_number() ||
-        !std::isfinite(v[static_cast<std::size_t>(a)].get<double>()))
-      return bad(std::string(offset ? "offset" : "target") + ": three finite numbers");
-    e.value[a] = v[static_cast<std::size_t>(a)].get<double>();
+  try {
+    std::vector<stretch::JointEdit> parsed =
+        stretch::parse_edits("edits: [" + body.dump() + "]", "api");
+    e = std::move(parsed.at(0));
+  } catch (const std::exception& ex) {
+    return {Status::Code::kInvalidArgument, ex.what()};
   }
-  e.absolute = target;
-  if (body.contains("frames")) {
-    const auto& f = body["frames"];
-    if (!f.is_array() || f.size() != 2 || !f[0].is_number_integer() || !f[1].is_number_integer() ||
-        f[0].get<std::int64_t>() < 0 || f[1].get<std::int64_t>() < f[0].get<std::int64_t>() ||
-        f[1].get<std::int64_t>() > 1'000'000'000)
-      return bad("frames: [first, last], integers 0 <= first <= last");
-    e.first_frame = f[0].get<int>();
-    e.last_frame = f[1].get<int>();
-  }
-  if (body.contains("weight")) {
-    if (!body["weight"].is_number() || !(body["weight"].get<double>() > 0.0) ||
-        body["weight"].get<double>() > 1e9)
-      return bad("weight: a number in (0, 1e9]");
-    e.weight = body["weight"].get<double>();
-  }
+  if (skeleton_.find(e.joint) < 0)
+    return {Status::Code::kInvalidArgument, "joint: no joint '" + e.joint + "' in the skeleton"};
   params_->add_live_edit(e);
   log::get("pipeline")
       ->info("joint edit: {} {} [{}, {}, {}]", e.joint, e.absolute ? "target" : "offset",
@@ -1326,15 +1299,13 @@ nlohmann::json Pipeline::edits_json() const {
     if (e.first_frame != 0 || e.last_frame >= 0) j["frames"] = {e.first_frame, e.last_frame};
     list.push_back(std::move(j));
   };
-  for (const auto& e : impl_->file_edits) add(e, "file");
+  for (const auto& e : impl_->stylize->file_edits()) add(e, "file");
   for (const auto& e : params_->live_edits()) add(e, "operator");
   return {{"edits", std::move(list)}};
 }
 
 std::string Pipeline::edits_yaml() const {
-  std::vector<stretch::JointEdit> all = impl_->file_edits;
-  for (auto& e : params_->live_edits()) all.push_back(std::move(e));
-  return stretch::format_edits(all);
+  return stretch::format_edits(impl_->stylize->edits());
 }
 
 std::uint64_t Pipeline::total_drops() const {

@@ -13,13 +13,17 @@ StylizeStage::StylizeStage(const motion::Skeleton& skeleton, double rate_hz,
       take_skeleton_(motion::stretchable_skeleton(skeleton)),
       version_(params.version()) {}
 
+std::vector<stretch::JointEdit> StylizeStage::edits() const {
+  std::vector<stretch::JointEdit> all = edits_;
+  for (auto& e : params_.live_edits()) all.push_back(std::move(e));
+  return all;
+}
+
 void StylizeStage::refresh_params() {
   if (params_.version() == version_) return;  // one atomic load per frame
   version_ = params_.version();
   try {
-    std::vector<stretch::JointEdit> edits = edits_;
-    for (auto& e : params_.live_edits()) edits.push_back(std::move(e));
-    stylizer_.set_params(stretch_params(params_.get(), edits));
+    stylizer_.set_params(stretch_params(params_.get(), edits()));
   } catch (const std::exception& e) {
     ++rejected_;  // the store validated the ranges; keep streaming with the old values
     log::get("pipeline")->error("stylizer parameters refused: {}", e.what());

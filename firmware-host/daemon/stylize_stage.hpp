@@ -34,6 +34,10 @@ class StylizeStage final : public PoseStage {
     return static_cast<std::uint64_t>(stylizer_.failed_solves());
   }
   std::uint64_t rejected_params() const { return rejected_; }
+  // The edits in effect: the `stretch.edits` file's, then the operator's (ParamsStore). Safe from
+  // any thread (the file's are fixed, the store locks).
+  const std::vector<stretch::JointEdit>& file_edits() const { return edits_; }
+  std::vector<stretch::JointEdit> edits() const;
 
  private:
   void refresh_params();
